@@ -1,0 +1,184 @@
+"""The SC-experiment: one action sequence played in two orders from one saved start.
+
+From a saved start state: play sequence A, settle, capture; restore the same
+state (and reset the PD controller), play B = A[permutation], settle, capture;
+then label from simulator state (``label.py``). Every random choice flows from
+one integer seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from .errors import SamplingError
+from .label import LabelConfig, label_outcome
+from .seeding import rng_for
+from .sim.dofs import DEFAULT_DOFS, DofSpec, resolve_dofs
+from .sim.layout import HomeLayout, SceneConfig, build_layout
+from .sim.session import CameraConfig, SettleConfig, SimSession
+from .sim.start import StartConfig, sample_start
+from .sim.state import StartState
+from .tuples import SCTuple
+from .versions import software_versions
+
+GENERATOR_VERSION = "1.0.0"
+
+
+@dataclass(frozen=True)
+class ActionConfig:
+    """Random (sign, amplitude) delta commands, as in the paper (Sec. 3.3)."""
+
+    dofs: tuple[str, ...] = DEFAULT_DOFS
+    """DOF names (``sim/dofs.py``); default: the arm DOF closest to the body."""
+    length: int = 20
+    """Commands per sequence."""
+    amplitude: tuple[float, float] = (0.03, 0.1)
+    """|delta| per command, rad (m for the torso)."""
+    limit_margin: float = 0.05
+    """Partial sums must stay this far inside the joint limits, in both orders."""
+    max_resample: int = 200
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    scene: SceneConfig = SceneConfig()
+    camera: CameraConfig = CameraConfig()
+    actions: ActionConfig = ActionConfig()
+    start: StartConfig = StartConfig()
+    settle: SettleConfig = SettleConfig()
+    label: LabelConfig = LabelConfig()
+
+
+def violates_limits(start: np.ndarray, sequence: np.ndarray, limits: np.ndarray, margin: float) -> bool:
+    """True if any partial sum ``start + cumsum(sequence)`` leaves ``limits`` shrunk by ``margin``.
+
+    start: (D,), sequence: (L, D) deltas, limits: (D, 2) [lo, hi] (infinite = unbounded).
+    """
+    path = start[None, :] + np.cumsum(sequence, axis=0)
+    lo, hi = limits[:, 0] + margin, limits[:, 1] - margin
+    return bool(np.any(path < lo) or np.any(path > hi))
+
+
+def sample_actions(rng: np.random.Generator, cfg: ActionConfig, start: np.ndarray,
+                   limits: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Sequence A (L, D) and a non-identity permutation (L,) whose both orders respect the limits.
+
+    Returns (actions, permutation, rejected) where ``rejected`` counts resampled draws.
+    """
+    d = len(start)
+    for attempt in range(cfg.max_resample):
+        signs = rng.choice([-1.0, 1.0], size=(cfg.length, d))
+        amps = rng.uniform(cfg.amplitude[0], cfg.amplitude[1], size=(cfg.length, d))
+        actions = signs * amps
+        perm = rng.permutation(cfg.length)
+        while np.array_equal(perm, np.arange(cfg.length)):
+            perm = rng.permutation(cfg.length)
+        if violates_limits(start, actions, limits, cfg.limit_margin):
+            continue
+        if violates_limits(start, actions[perm], limits, cfg.limit_margin):
+            continue
+        return actions, perm, attempt
+    raise SamplingError(
+        f"no action sequence within the joint limits after {cfg.max_resample} draws; "
+        "reduce ActionConfig.amplitude or length, or start further from the limits"
+    )
+
+
+def play(session: SimSession, dofs: tuple[DofSpec, ...], sequence: np.ndarray, settle: SettleConfig) -> int:
+    """Send each command for 0.1 s, then hold still until settled; returns settle steps."""
+    for deltas in sequence:
+        session.command(dofs, deltas)
+    return session.settle(settle)
+
+
+def _start_meta(start: StartState) -> dict[str, Any]:
+    return {
+        "situation": start.situation, "base": [round(v, 6) for v in start.base],
+        "joints": {k: round(v, 6) for k, v in start.joints.items()}, **start.info,
+    }
+
+
+def scene_meta(layout: HomeLayout) -> dict[str, Any]:
+    return {
+        "scene_family": layout.config.family, "scene_seed": layout.config.scene_seed,
+        "palette": layout.palette, "object_set": layout.config.object_set,
+        "object_ids": sorted({o.family_id for o in layout.objects}),
+    }
+
+
+def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
+                      cfg: ExperimentConfig = ExperimentConfig(), situation: str | None = None,
+                      start: StartState | None = None) -> SCTuple:
+    """One labelled SC-experiment in ``layout`` (already loaded or loaded here) from ``seed``."""
+    session.load(layout)
+    rng = rng_for("sc-experiment", seed)
+    dofs = resolve_dofs(cfg.actions.dofs)
+    if start is None:
+        start = sample_start(rng, layout, cfg.start, situation)
+    session.set_start(start, cfg.settle)
+    saved = session.save_state()
+    limits = session.joint_limits()
+    q0 = session.world_state()
+    base_joints = {"root_z_rotation_joint": q0.robot.base[2]}
+    start_q = np.array([base_joints.get(d.joint, q0.robot.joints.get(d.joint, 0.0)) for d in dofs])
+    lim = np.array([limits[d.joint] for d in dofs], float)
+    actions, perm, rejected = sample_actions(rng, cfg.actions, start_q, lim)
+
+    steps1 = play(session, dofs, actions, cfg.settle)
+    state1, frame1 = session.world_state(steps1), session.capture()
+    session.restore_state(saved)
+    steps2 = play(session, dofs, actions[perm], cfg.settle)
+    state2, frame2 = session.world_state(steps2), session.capture()
+
+    lab = label_outcome(state1, state2, frame1, frame2, session.segmentation_ids(), cfg.label)
+    meta = {
+        "kind": "sc-experiment", "seed": int(seed), "outcome": lab.outcome,
+        "ambiguous": lab.ambiguous, "ambiguous_reasons": lab.reasons,
+        **scene_meta(layout),
+        "fov_deg": cfg.camera.fov_deg, "resolution": cfg.camera.resolution,
+        "dofs": list(cfg.actions.dofs), "action_length": cfg.actions.length,
+        "actions": np.round(actions, 6).tolist(), "permutation": perm.tolist(),
+        "rejected_sequences": rejected, "start_pose": _start_meta(start),
+        "diagnostics": lab.diagnostics, "generator_version": GENERATOR_VERSION,
+        "config": _config_meta(cfg), "software": software_versions(),
+    }
+    return SCTuple(frame1.rgb, frame2.rgb, lab.mask1, lab.mask2, lab.outcome, meta)
+
+
+def _config_meta(cfg: ExperimentConfig) -> dict[str, Any]:
+    d = asdict(cfg)
+    d.pop("scene", None)
+    d.pop("camera", None)
+    return _jsonable(d)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, float) and math.isinf(x):
+        return str(x)
+    return x
+
+
+def experiment(scene: SceneConfig, seed: int, cfg: ExperimentConfig | None = None,
+               session: SimSession | None = None, situation: str | None = None) -> SCTuple:
+    """Convenience: build the layout, open a session if none is given, run one experiment."""
+    cfg = cfg or ExperimentConfig(scene=scene)
+    layout = build_layout(scene)
+    own = session is None
+    session = session or SimSession(layout, cfg.camera)
+    try:
+        return run_sc_experiment(session, layout, seed, cfg, situation)
+    finally:
+        if own:
+            session.close()
+
+
+__all__ = ["ActionConfig", "ExperimentConfig", "GENERATOR_VERSION", "experiment", "play",
+           "run_sc_experiment", "sample_actions", "violates_limits"]

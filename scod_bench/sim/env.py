@@ -1,0 +1,91 @@
+"""The ManiSkill3 environment: ManiSkill's Fetch in a procedural home.
+
+``SCODHome-v1`` builds a :class:`~scod_bench.sim.layout.HomeLayout` passed at
+construction or through ``reset(options={"reconfigure": True, "layout": L})``.
+Control runs at 10 Hz (each action is held 0.1 s, as in the paper) with
+100 Hz physics. The only sensor is Fetch's head camera.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sapien
+import torch
+
+from mani_skill.agents.registration import register_agent
+from mani_skill.agents.robots.fetch import FETCH_WHEELS_COLLISION_BIT, Fetch
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.utils.registration import register_env
+from mani_skill.utils.structs.types import SimConfig
+
+from ..catalogue import load_catalogue
+from .assets import build_home, build_lighting
+from .layout import HomeLayout, SceneConfig, build_layout
+
+ENV_ID = "SCODHome-v1"
+AGENT_UID = "fetch_scod"
+CAMERA_UID = "fetch_head"
+SIM_FREQ = 100
+CONTROL_FREQ = 10
+
+
+@register_agent(override=True)
+class FetchHeadCamera(Fetch):
+    """ManiSkill's Fetch with only its head camera (the hand camera is not rendered)."""
+
+    uid = AGENT_UID
+
+    @property
+    def _sensor_configs(self):
+        return [c for c in super()._sensor_configs if c.uid == CAMERA_UID]
+
+
+@register_env(ENV_ID, max_episode_steps=None, override=True)
+class SCODHomeEnv(BaseEnv):
+    """Fetch in a procedural home; no reward (a data generator, not a task)."""
+
+    SUPPORTED_ROBOTS = [AGENT_UID]
+
+    def __init__(self, *args, layout: HomeLayout | None = None, robot_uids: str = AGENT_UID, **kwargs):
+        self.layout = layout or build_layout(SceneConfig())
+        self.home: dict[str, object] = {}
+        super().__init__(*args, robot_uids=robot_uids, **kwargs)
+
+    @property
+    def _default_sim_config(self) -> SimConfig:
+        return SimConfig(sim_freq=SIM_FREQ, control_freq=CONTROL_FREQ)
+
+    def _load_agent(self, options: dict) -> None:
+        super()._load_agent(options, sapien.Pose())
+
+    def _load_scene(self, options: dict) -> None:
+        if options and options.get("layout") is not None:
+            self.layout = options["layout"]
+        self.home = build_home(self.scene, self.layout, load_catalogue())
+        floor = self.home["floor"]
+        floor.set_collision_group_bit(group=2, bit_idx=FETCH_WHEELS_COLLISION_BIT, bit=1)
+
+    def _load_lighting(self, options: dict) -> None:
+        build_lighting(self.scene, self.layout)
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict) -> None:
+        """Poses are set by the session (``SimSession.set_start``), not here."""
+
+    def evaluate(self) -> dict:
+        return {}
+
+    def compute_dense_reward(self, obs, action, info):
+        return torch.zeros(self.num_envs, device=self.device)
+
+    def compute_normalized_dense_reward(self, obs, action, info):
+        return torch.zeros(self.num_envs, device=self.device)
+
+    # Public wrappers over BaseEnv internals used by the session ------------------
+
+    def apply_action(self, action: np.ndarray) -> None:
+        """Advance one control step (0.1 s) with ``action`` without rendering observations."""
+        self._step_action(action)
+
+    def capture_camera(self) -> dict[str, torch.Tensor]:
+        """Render the head camera now: {"rgb": 1xHxWx3 uint8, "segmentation": 1xHxWx1 int16}."""
+        return self._get_obs_sensor_data()[CAMERA_UID]

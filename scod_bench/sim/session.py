@@ -1,0 +1,229 @@
+"""A simulator session: one ManiSkill environment kept alive across many tuples.
+
+The session is the only object downstream code talks to for simulation: load a
+layout (rebuilds the scene only when the layout changes), set a start state,
+save/restore it, send commands, let the robot settle and capture the camera.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError, RendererUnavailable
+from .dofs import ACTION_DIM, CONTROL_MODE, GRIPPER_INDEX, DofSpec, gripper_action
+from .layout import HomeLayout
+from .state import Frame, RobotState, StartState, WorldState
+
+SUPPORTED_RESOLUTIONS = (128, 256)
+FOV_RANGE_DEG = (20.0, 120.0)
+BASE_JOINTS = ("root_x_axis_joint", "root_y_axis_joint", "root_z_rotation_joint")
+
+
+def ensure_runtime_dir() -> None:
+    """SAPIEN's Vulkan loader wants XDG_RUNTIME_DIR; give it a private one if unset."""
+    if not os.environ.get("XDG_RUNTIME_DIR"):
+        path = f"/tmp/scod-bench-runtime-{os.getuid()}"
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        os.environ["XDG_RUNTIME_DIR"] = path
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Head camera: vertical field of view (degrees) and square resolution (pixels)."""
+
+    fov_deg: float = 45.0
+    resolution: int = 128
+
+    def validate(self) -> None:
+        lo, hi = FOV_RANGE_DEG
+        if not (lo <= self.fov_deg <= hi):
+            raise ConfigError(f"field of view {self.fov_deg} deg is outside [{lo}, {hi}]; use e.g. 45 or 90")
+        if self.resolution not in SUPPORTED_RESOLUTIONS:
+            raise ConfigError(
+                f"resolution {self.resolution} is not supported; use one of {SUPPORTED_RESOLUTIONS}"
+            )
+
+
+@dataclass(frozen=True)
+class BackendConfig:
+    """Simulation and render backends. ``physx_cpu``/``cpu`` run anywhere with lavapipe."""
+
+    sim: str = "physx_cpu"
+    render: str = "cpu"
+
+
+@dataclass(frozen=True)
+class SettleConfig:
+    """Hold still after a sequence until joint and object speeds fall below the thresholds."""
+
+    max_steps: int = 20  # control steps (0.1 s each)
+    min_steps: int = 2
+    joint_speed: float = 2e-3  # rad/s or m/s
+    object_speed: float = 2e-3  # m/s
+
+
+class SimSession:
+    """Owns one ``SCODHome-v1`` environment. Not thread-safe; one per process."""
+
+    def __init__(self, layout: HomeLayout, camera: CameraConfig = CameraConfig(),
+                 backend: BackendConfig = BackendConfig()):
+        camera.validate()
+        ensure_runtime_dir()
+        self.camera = camera
+        self.backend = backend
+        self.env = self._make_env(layout)
+        self.layout = layout
+        self.reconfigure_count = 1
+        self._joint_names = [j.name for j in self.robot.get_active_joints()]
+        self._limits = {
+            n: (float(lo), float(hi)) for n, (lo, hi) in zip(self._joint_names, self.robot.get_qlimits()[0].cpu().numpy())
+        }
+
+    def _make_env(self, layout: HomeLayout):
+        import gymnasium as gym
+
+        from . import env as _env  # noqa: F401  (registers the environment)
+
+        try:
+            env = gym.make(
+                _env.ENV_ID, layout=layout, obs_mode="rgb+segmentation", control_mode=CONTROL_MODE,
+                sim_backend=self.backend.sim, render_backend=self.backend.render,
+                sensor_configs={_env.CAMERA_UID: dict(
+                    width=self.camera.resolution, height=self.camera.resolution,
+                    fov=math.radians(self.camera.fov_deg))},
+            )
+        except RuntimeError as exc:  # SAPIEN raises RuntimeError when Vulkan is missing
+            msg = str(exc)
+            if "vulkan" in msg.lower() or "render" in msg.lower() or "device" in msg.lower():
+                raise RendererUnavailable(
+                    f"SAPIEN cannot render ({msg.splitlines()[0]}); install Mesa lavapipe >= 24.3 "
+                    "(Debian: mesa-vulkan-drivers, bookworm-backports on Debian 12) or run `scod-bench doctor`"
+                ) from exc
+            raise
+        return env.unwrapped
+
+    # --- scene ------------------------------------------------------------------
+
+    @property
+    def robot(self):
+        return self.env.agent.robot
+
+    def load(self, layout: HomeLayout) -> None:
+        """Make ``layout`` the current scene (rebuild only if its scene config differs)."""
+        if layout.config == self.layout.config and layout.palette == self.layout.palette:
+            return
+        self.env.reset(options={"reconfigure": True, "layout": layout})
+        self.layout = layout
+        self.reconfigure_count += 1
+
+    def joint_limits(self) -> dict[str, tuple[float, float]]:
+        """Active joint limits (rad or m); unbounded joints have infinite limits."""
+        return dict(self._limits)
+
+    def object_actors(self) -> dict:
+        return self.env.home["objects"]
+
+    def segmentation_ids(self) -> dict[str, int]:
+        """Per-actor segmentation id of each movable object, by object name."""
+        return {n: int(a.per_scene_id[0]) for n, a in self.object_actors().items()}
+
+    # --- state -------------------------------------------------------------------
+
+    def set_start(self, start: StartState, settle: SettleConfig = SettleConfig()) -> None:
+        """Place robot and objects, zero velocities, and let objects come to rest."""
+        import torch
+
+        q = self.robot.get_qpos()[0].cpu().numpy().copy()
+        values = dict(start.joints)
+        values.update(zip(BASE_JOINTS, start.base))
+        for name, v in values.items():
+            q[self._joint_names.index(name)] = v
+        self.robot.set_qpos(torch.tensor(q, dtype=torch.float32)[None])
+        self.robot.set_qvel(torch.zeros((1, len(q))))
+        actors = self.object_actors()
+        for obj in start.objects:
+            actor = actors[obj.name]
+            import sapien
+
+            actor.set_pose(sapien.Pose(p=[obj.x, obj.y, obj.z + 0.002],
+                                       q=[math.cos(obj.yaw / 2), 0, 0, math.sin(obj.yaw / 2)]))
+            actor.set_linear_velocity(torch.zeros((1, 3)))
+            actor.set_angular_velocity(torch.zeros((1, 3)))
+        self.env.agent.controller.reset()
+        self._gripper = float(values.get("l_gripper_finger_joint", 0.0))
+        self.settle(settle)
+
+    def save_state(self) -> dict:
+        return self.env.get_state_dict()
+
+    def restore_state(self, state: dict) -> None:
+        """Restore a saved state and reset the PD controller targets to the restored joints."""
+        self.env.set_state_dict(state)
+        self.env.agent.controller.reset()
+
+    # --- control -------------------------------------------------------------------
+
+    def hold_action(self) -> np.ndarray:
+        a = np.zeros(ACTION_DIM, dtype=np.float32)
+        a[GRIPPER_INDEX] = gripper_action(getattr(self, "_gripper", 0.0))
+        return a
+
+    def command(self, dofs: tuple[DofSpec, ...], deltas: np.ndarray) -> None:
+        """Hold one command for 0.1 s: ``deltas`` (len(dofs),) joint deltas in rad (or m)."""
+        a = self.hold_action()
+        for d, v in zip(dofs, deltas):
+            a[d.index] = float(np.clip(v / d.per_unit, -1.0, 1.0))
+        self.env.apply_action(a)
+
+    def settle(self, cfg: SettleConfig = SettleConfig()) -> int:
+        """Hold still until speeds drop below the thresholds; returns the steps taken."""
+        hold = self.hold_action()
+        for step in range(1, cfg.max_steps + 1):
+            self.env.apply_action(hold)
+            if step >= cfg.min_steps and self._at_rest(cfg):
+                return step
+        return cfg.max_steps
+
+    def _at_rest(self, cfg: SettleConfig) -> bool:
+        qvel = np.abs(self.robot.get_qvel()[0].cpu().numpy())
+        if qvel.max() > cfg.joint_speed:
+            return False
+        for actor in self.object_actors().values():
+            if float(np.linalg.norm(actor.get_linear_velocity()[0].cpu().numpy())) > cfg.object_speed:
+                return False
+        return True
+
+    # --- observation -------------------------------------------------------------
+
+    def capture(self) -> Frame:
+        data = self.env.capture_camera()
+        rgb = data["rgb"][0].cpu().numpy().astype(np.uint8)
+        seg = data["segmentation"][0, ..., 0].cpu().numpy().astype(np.int32)
+        return Frame(rgb=np.ascontiguousarray(rgb), seg=np.ascontiguousarray(seg))
+
+    def world_state(self, settle_steps: int = 0) -> WorldState:
+        q = self.robot.get_qpos()[0].cpu().numpy()
+        joints = {n: float(v) for n, v in zip(self._joint_names, q) if n not in BASE_JOINTS}
+        base = tuple(float(q[self._joint_names.index(n)]) for n in BASE_JOINTS)
+        objects = {}
+        for name, actor in self.object_actors().items():
+            pose = actor.pose
+            objects[name] = (tuple(float(v) for v in pose.p[0].cpu().numpy()),
+                             tuple(float(v) for v in pose.q[0].cpu().numpy()))
+        return WorldState(RobotState(joints, base), objects, settle_steps)  # type: ignore[arg-type]
+
+    def renderer_name(self) -> str:
+        try:
+            import sapien
+
+            dev = sapien.render.get_device_summary() if hasattr(sapien.render, "get_device_summary") else ""
+            return str(dev).strip().splitlines()[0] if dev else "unknown"
+        except Exception:  # noqa: BLE001 - informational only
+            return "unknown"
+
+    def close(self) -> None:
+        self.env.close()

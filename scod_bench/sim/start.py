@@ -1,0 +1,214 @@
+"""Sampling Fetch start states in a home so that all three SC outcomes occur.
+
+Pure 2-D geometry on the layout (no simulator import). Three situations:
+
+* ``immovable`` - a wall or furniture face crosses the arm's sweep a small pan
+  angle away from the start, so sweeping that way presses the arm against it;
+* ``object`` - open floor, with one or two movable objects moved into the sweep;
+* ``open`` - no wall, furniture or object within the arm's reach.
+
+The outcome is *not* decided here: the simulator and the labeller decide it.
+Angles in radians, distances in metres, world frame z up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SamplingError
+from .layout import HomeLayout, ObjectSpec, Rect
+from .state import StartState
+
+SHOULDER_OFFSET = 0.03  # m, shoulder pan axis ahead of the base centre
+BASE_RADIUS = 0.36  # m, footprint radius incl. margin
+REACH = (0.45, 0.66)  # m from the shoulder axis: the part of the arm that sweeps at object height
+ARM_HALF_WIDTH = 0.06  # m, half width of the forearm/gripper seen from above
+SITUATIONS = ("immovable", "object", "open")
+
+
+@dataclass(frozen=True)
+class StartConfig:
+    """Distribution of start states. Joint ranges are [min, max] (rad or m)."""
+
+    situation_weights: tuple[float, float, float] = (0.36, 0.36, 0.28)
+    """Probabilities of immovable / object / open starts."""
+    torso_lift: tuple[float, float] = (0.05, 0.15)
+    head_tilt: tuple[float, float] = (0.85, 0.95)
+    shoulder_lift: tuple[float, float] = (0.64, 0.74)
+    elbow_flex: tuple[float, float] = (0.25, 0.35)
+    wrist_flex: tuple[float, float] = (0.45, 0.55)
+    shoulder_pan: tuple[float, float] = (-0.15, 0.15)
+    hit_angle: tuple[float, float] = (0.0, 0.14)
+    """|pan angle| from the start at which the arm meets the obstacle or object."""
+    open_clearance: float = 0.95
+    """Radius around the shoulder kept free of everything in ``open`` starts."""
+    max_attempts: int = 400
+
+
+def _u(rng: np.random.Generator, r: tuple[float, float]) -> float:
+    return float(rng.uniform(r[0], r[1]))
+
+
+def _unit(a: float) -> np.ndarray:
+    return np.array([math.cos(a), math.sin(a)])
+
+
+def sample_joints(rng: np.random.Generator, cfg: StartConfig) -> dict[str, float]:
+    """Arm lowered and extended, head tilted down so the sweep is in view."""
+    return {
+        "torso_lift_joint": _u(rng, cfg.torso_lift),
+        "head_pan_joint": 0.0,
+        "head_tilt_joint": _u(rng, cfg.head_tilt),
+        "shoulder_pan_joint": _u(rng, cfg.shoulder_pan),
+        "shoulder_lift_joint": _u(rng, cfg.shoulder_lift),
+        "upperarm_roll_joint": 0.0,
+        "elbow_flex_joint": _u(rng, cfg.elbow_flex),
+        "forearm_roll_joint": 0.0,
+        "wrist_flex_joint": _u(rng, cfg.wrist_flex),
+        "wrist_roll_joint": 0.0,
+        "l_gripper_finger_joint": 0.0,
+        "r_gripper_finger_joint": 0.0,
+    }
+
+
+def _base_ok(layout: HomeLayout, x: float, y: float, obstacles: list[Rect], objects, margin: float = 0.0) -> bool:
+    if layout.room_of(x, y) is None:
+        return False
+    if any(o.distance_to(x, y) < BASE_RADIUS + margin for o in obstacles):
+        return False
+    return all(math.hypot(x - o.x, y - o.y) > BASE_RADIUS + o.radius + 0.05 for o in objects if o.support == "floor")
+
+
+def _sweep_clear(shoulder: np.ndarray, arm_dir: float, obstacles: list[Rect], objects, exclude=(),
+                 reach: float = REACH[1] + 0.05) -> bool:
+    """The arm's start line (shoulder to ``reach``) touches nothing."""
+    for t in np.linspace(0.15, reach, 8):
+        p = shoulder + t * _unit(arm_dir)
+        if any(o.distance_to(*p) < 0.08 for o in obstacles):
+            return False
+        if any(math.hypot(p[0] - o.x, p[1] - o.y) < o.radius + 0.08 for o in objects
+               if o.support == "floor" and o.name not in exclude):
+            return False
+    return True
+
+
+def _base_from_arm(shoulder: np.ndarray, arm_dir: float, pan: float) -> tuple[float, float, float]:
+    yaw = arm_dir - pan
+    base = shoulder - SHOULDER_OFFSET * _unit(yaw)
+    return float(base[0]), float(base[1]), float(math.atan2(math.sin(yaw), math.cos(yaw)))
+
+
+def _immovable(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | None:
+    faces: list[tuple[str, np.ndarray, np.ndarray, float]] = []
+    for w in layout.walls:
+        faces += [(w.name, m, n, h) for m, n, h in w.rect.faces()]
+    for f in layout.furniture:
+        faces += [(f.name, m, n, h) for m, n, h in f.rect.faces()[:1] + f.rect.faces()[2:]]
+    name, mid, normal, half = faces[int(rng.integers(len(faces)))]
+    if half < 0.25:
+        return None
+    tangent = np.array([-normal[1], normal[0]])
+    q = mid + tangent * rng.uniform(-half + 0.2, half - 0.2)
+    d_s = rng.uniform(0.38, 0.48)
+    r_h = rng.uniform(max(REACH[0], d_s + 0.05), REACH[1])
+    beta = math.acos(d_s / r_h)
+    theta_h = _u(rng, cfg.hit_angle) * (1 if rng.uniform() < 0.5 else -1)
+    best = None
+    for sign in (1, -1):
+        u_h = math.atan2(-normal[1], -normal[0]) + sign * beta
+        shoulder = q - r_h * _unit(u_h)
+        arm_dir = u_h - theta_h
+        g0 = shoulder + r_h * _unit(arm_dir)
+        gap = float(np.dot(g0 - q, normal))
+        if best is None or gap > best[0]:
+            best = (gap, shoulder, arm_dir)
+    gap, shoulder, arm_dir = best  # type: ignore[misc]
+    if gap < 0.01:
+        return None
+    base = _base_from_arm(shoulder, arm_dir, joints["shoulder_pan_joint"])
+    obstacles = layout.obstacles()
+    if not _base_ok(layout, base[0], base[1], obstacles, layout.objects, 0.02):
+        return None
+    if not _sweep_clear(shoulder, arm_dir, obstacles, layout.objects, reach=r_h - 0.2):
+        return None
+    info = {"obstacle": name, "hit_angle": round(theta_h, 4), "hit_radius": round(r_h, 4)}
+    return StartState(base, joints, layout.objects, "immovable", info)
+
+
+def _open_spot(rng, layout: HomeLayout, clearance: float, objects, exclude=()):
+    x0, y0, x1, y1 = layout.rooms[int(rng.integers(len(layout.rooms)))]
+    x, y = rng.uniform(x0 + 0.4, x1 - 0.4), rng.uniform(y0 + 0.4, y1 - 0.4)
+    arm_dir = rng.uniform(-math.pi, math.pi)
+    shoulder = np.array([x, y])
+    obstacles = layout.obstacles()
+    if any(o.distance_to(x, y) < clearance for o in obstacles):
+        return None
+    others = [o for o in objects if o.support == "floor" and o.name not in exclude]
+    if any(math.hypot(x - o.x, y - o.y) < clearance + o.radius for o in others):
+        return None
+    return shoulder, arm_dir
+
+
+def _object(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | None:
+    floor_objs = [o for o in layout.objects if o.support == "floor"]
+    if not floor_objs:
+        return None
+    k = 2 if (rng.uniform() < 0.25 and len(floor_objs) > 1) else 1
+    chosen = [floor_objs[i] for i in rng.choice(len(floor_objs), size=k, replace=False)]
+    names = {o.name for o in chosen}
+    spot = _open_spot(rng, layout, REACH[1] + 0.25, layout.objects, exclude=names)
+    if spot is None:
+        return None
+    shoulder, arm_dir = spot
+    moved = {}
+    sides = [1, -1] if rng.uniform() < 0.5 else [-1, 1]
+    for obj, side in zip(chosen, sides):
+        r_o = rng.uniform(REACH[0] + obj.radius * 0.5, REACH[1] - obj.radius * 0.3)
+        theta = side * (_u(rng, cfg.hit_angle) + obj.radius / r_o + ARM_HALF_WIDTH / r_o)
+        p = shoulder + r_o * _unit(arm_dir + theta)
+        moved[obj.name] = obj.moved_to(float(p[0]), float(p[1]), 0.0, float(rng.uniform(-math.pi, math.pi)), "floor")
+    objects = tuple(moved.get(o.name, o) for o in layout.objects)
+    base = _base_from_arm(shoulder, arm_dir, joints["shoulder_pan_joint"])
+    if not _base_ok(layout, base[0], base[1], layout.obstacles(), [o for o in objects if o.name not in names], 0.02):
+        return None
+    placed = list(moved.values())
+    if len(placed) == 2 and math.hypot(placed[0].x - placed[1].x, placed[0].y - placed[1].y) < placed[0].radius + placed[1].radius + 0.05:
+        return None
+    info = {"objects_in_sweep": sorted(names)}
+    return StartState(base, joints, objects, "object", info)
+
+
+def _open(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | None:
+    spot = _open_spot(rng, layout, cfg.open_clearance, layout.objects)
+    if spot is None:
+        return None
+    shoulder, arm_dir = spot
+    base = _base_from_arm(shoulder, arm_dir, joints["shoulder_pan_joint"])
+    if not _base_ok(layout, base[0], base[1], layout.obstacles(), layout.objects, 0.02):
+        return None
+    return StartState(base, joints, layout.objects, "open", {})
+
+
+_SAMPLERS = {"immovable": _immovable, "object": _object, "open": _open}
+
+
+def sample_start(rng: np.random.Generator, layout: HomeLayout, cfg: StartConfig = StartConfig(),
+                 situation: str | None = None) -> StartState:
+    """A start state; ``situation`` forces one of SITUATIONS, else it is drawn from the weights."""
+    if situation is None:
+        w = np.asarray(cfg.situation_weights, float)
+        situation = SITUATIONS[int(rng.choice(len(SITUATIONS), p=w / w.sum()))]
+    if situation not in _SAMPLERS:
+        raise SamplingError(f"unknown situation '{situation}'; choose from {SITUATIONS}")
+    for _ in range(cfg.max_attempts):
+        joints = sample_joints(rng, cfg)
+        start = _SAMPLERS[situation](rng, layout, cfg, joints)
+        if start is not None:
+            return start
+    raise SamplingError(
+        f"no '{situation}' start found in {cfg.max_attempts} attempts in scene "
+        f"{layout.config.family}/{layout.config.scene_seed}; try another scene seed"
+    )

@@ -1,0 +1,32 @@
+"""The tuple every generator produces and every writer consumes (no simulator import)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+OUTCOMES = ("identical", "different", "moved")
+"""Outcome names, in ClassLabel order."""
+
+
+@dataclass
+class SCTuple:
+    """One labelled pair of final observations.
+
+    obs1, obs2: H x W x 3 uint8 RGB. mask1, mask2: H x W bool (True = "differs").
+    outcome: one of OUTCOMES. meta: JSON-serialisable metadata (seed, actions,
+    permutation, start pose, diagnostics, software versions).
+    """
+
+    obs1: np.ndarray
+    obs2: np.ndarray
+    mask1: np.ndarray
+    mask2: np.ndarray
+    outcome: str
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ambiguous(self) -> bool:
+        return bool(self.meta.get("ambiguous", False))

@@ -1,0 +1,113 @@
+#!/usr/bin/env bash
+# Idempotent set-up for scod-bench on Debian 12 (bookworm) or 13 (trixie).
+#   1. the CPU Vulkan driver SAPIEN needs (Mesa lavapipe >= 24.3),
+#   2. a virtual environment in .venv built from the machine's Python 3.11,
+#   3. torch==2.13.0 (pinned: an unpinned torch pulls a multi-GB CUDA build),
+#   4. the package with its [sim,train,dev] extras.
+# Re-running it does nothing that is already done.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="$ROOT/.venv"
+TORCH_PIN="torch==2.13.0"
+MESA_MIN="24.3"
+
+say() { printf '[setup] %s\n' "$*"; }
+die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
+
+mesa_version() {
+  dpkg-query -W -f='${Status} ${Version}\n' mesa-vulkan-drivers 2>/dev/null \
+    | awk '$3=="installed"{print $4}' | sed -E 's/^[0-9]+://; s/[-+~].*//'
+}
+
+version_ge() { [ "$(printf '%s\n%s\n' "$2" "$1" | sort -V | head -n1)" = "$2" ]; }
+
+install_vulkan() {
+  local have
+  have="$(mesa_version || true)"
+  if [ -n "$have" ] && version_ge "$have" "$MESA_MIN"; then
+    say "Mesa Vulkan drivers $have present (>= $MESA_MIN)"
+    return
+  fi
+  [ -r /etc/os-release ] || die "cannot read /etc/os-release; install Mesa lavapipe >= $MESA_MIN (package mesa-vulkan-drivers) by hand"
+  # shellcheck disable=SC1091
+  . /etc/os-release
+  if [ "${ID:-}" != "debian" ]; then
+    die "unsupported OS '${ID:-unknown}': install a Vulkan driver for SAPIEN (Mesa lavapipe >= $MESA_MIN, or a GPU driver) and libvulkan1, then re-run"
+  fi
+  if [ "$(id -u)" -ne 0 ]; then
+    die "need root to install mesa-vulkan-drivers >= $MESA_MIN (Debian ${VERSION_CODENAME:-?}); run this as root or install it yourself, then re-run"
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  case "${VERSION_CODENAME:-}" in
+    bookworm)
+      local list=/etc/apt/sources.list.d/scod-bench-bookworm-backports.list
+      if ! grep -rqs "bookworm-backports" /etc/apt/sources.list /etc/apt/sources.list.d/; then
+        say "adding bookworm-backports source ($list)"
+        echo "deb http://deb.debian.org/debian bookworm-backports main" > "$list.tmp"
+        mv "$list.tmp" "$list"
+      fi
+      apt-get update -qq
+      apt-get install -y -qq -t bookworm-backports mesa-vulkan-drivers libvulkan1 >/dev/null
+      ;;
+    trixie)
+      apt-get update -qq
+      apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
+      ;;
+    *)
+      die "Debian '${VERSION_CODENAME:-unknown}' is not supported: install mesa-vulkan-drivers >= $MESA_MIN yourself, then re-run"
+      ;;
+  esac
+  have="$(mesa_version || true)"
+  { [ -n "$have" ] && version_ge "$have" "$MESA_MIN"; } \
+    || die "mesa-vulkan-drivers ${have:-missing} is older than $MESA_MIN after install; install a newer Mesa by hand"
+  say "installed Mesa Vulkan drivers $have"
+}
+
+find_python311() {
+  local c
+  for c in python3.11 python3; do
+    if command -v "$c" >/dev/null 2>&1 && "$c" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
+      command -v "$c"; return
+    fi
+  done
+  return 1
+}
+
+make_venv() {
+  if [ -x "$VENV/bin/python" ] && "$VENV/bin/python" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
+    return
+  fi
+  local py
+  py="$(find_python311)" || die "Python 3.11 not found (the pinned torch wheel is for 3.11): install python3.11 and re-run"
+  say "creating $VENV with $py"
+  rm -rf "$VENV"
+  "$py" -m venv "$VENV"
+  "$VENV/bin/python" -m pip install -q --upgrade pip >/dev/null
+}
+
+install_packages() {
+  local stamp="$VENV/.scod-bench-installed"
+  local key
+  key="$(cat "$ROOT/pyproject.toml" "$ROOT/scripts/setup.sh" | sha256sum | cut -c1-16)"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$key" ] \
+     && "$VENV/bin/python" -c 'import scod_bench, torch, sapien, mani_skill' 2>/dev/null; then
+    say "Python packages up to date"
+    return
+  fi
+  say "installing $TORCH_PIN (CPU build)"
+  "$VENV/bin/pip" install -q "$TORCH_PIN"
+  say "installing scod-bench[sim,train,dev]"
+  # Constrain torch so no extra can pull another (CUDA) build.
+  local cons
+  cons="$(mktemp)"
+  echo "$TORCH_PIN" > "$cons"
+  PIP_CONSTRAINT="$cons" "$VENV/bin/pip" install -q -e "$ROOT[sim,train,dev]"
+  rm -f "$cons"
+  echo "$key" > "$stamp"
+}
+
+install_vulkan
+make_venv
+install_packages
+say "ready: $VENV"
