@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SamplingError
+from .errors import ConfigError, SamplingError
 from .label import LabelConfig, label_outcome
 from .seeding import rng_for
 from .sim.dofs import DEFAULT_DOFS, DofSpec, resolve_dofs
@@ -112,8 +112,13 @@ def scene_meta(layout: HomeLayout) -> dict[str, Any]:
 
 def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
                       cfg: ExperimentConfig = ExperimentConfig(), situation: str | None = None,
-                      start: StartState | None = None) -> SCTuple:
-    """One labelled SC-experiment in ``layout`` (already loaded or loaded here) from ``seed``."""
+                      start: StartState | None = None,
+                      sequence: tuple[np.ndarray, np.ndarray] | None = None) -> SCTuple:
+    """One labelled SC-experiment in ``layout`` (already loaded or loaded here) from ``seed``.
+
+    ``start`` and ``sequence`` = (actions (L, D) rad, permutation (L,)) override the sampled
+    ones (scripted experiments); both are recorded in the metadata either way.
+    """
     session.load(layout)
     rng = rng_for("sc-experiment", seed)
     dofs = resolve_dofs(cfg.actions.dofs)
@@ -126,7 +131,12 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
     base_joints = {"root_z_rotation_joint": q0.robot.base[2]}
     start_q = np.array([base_joints.get(d.joint, q0.robot.joints.get(d.joint, 0.0)) for d in dofs])
     lim = np.array([limits[d.joint] for d in dofs], float)
-    actions, perm, rejected = sample_actions(rng, cfg.actions, start_q, lim)
+    if sequence is None:
+        actions, perm, rejected = sample_actions(rng, cfg.actions, start_q, lim)
+    else:
+        actions, perm, rejected = np.asarray(sequence[0], float), np.asarray(sequence[1], int), 0
+        if actions.shape != (len(perm), len(dofs)) or sorted(perm.tolist()) != list(range(len(perm))):
+            raise ConfigError("sequence must be (actions of shape (L, n_dofs), a permutation of range(L))")
 
     steps1 = play(session, dofs, actions, cfg.settle)
     state1, frame1 = session.world_state(steps1), session.capture()
@@ -146,7 +156,7 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
         "diagnostics": lab.diagnostics, "generator_version": GENERATOR_VERSION,
         "config": _config_meta(cfg), "software": software_versions(),
     }
-    return SCTuple(frame1.rgb, frame2.rgb, lab.mask1, lab.mask2, lab.outcome, meta)
+    return SCTuple(frame1.rgb, frame2.rgb, lab.mask1, lab.mask2, lab.outcome, meta, seg=(frame1.seg, frame2.seg))
 
 
 def _config_meta(cfg: ExperimentConfig) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from .sim.state import Frame, WorldState
 class LabelConfig:
     """Thresholds. Angles rad unless noted, distances m, pixel counts at the capture resolution."""
 
-    joint_tol: float = 0.02
+    joint_tol: float = 0.01
     """Max |q1 - q2| over arm, head and torso joints above which the robot 'differs'."""
     base_pos_tol: float = 0.01
     base_yaw_tol: float = 0.02
@@ -37,7 +37,7 @@ class LabelConfig:
     """A moved object counts only if it covers at least this many pixels in obs1 or obs2."""
     min_mask_change_px: int = 12
     """A moved, visible object must change at least this many pixels (mask1 xor mask2)."""
-    different_min_changed_frac: float = 0.01
+    different_min_changed_frac: float = 0.005
     """A 'different' tuple whose images differ on fewer pixels is ambiguous."""
     identical_max_changed_frac: float = 0.002
     """An 'identical' tuple whose images differ on more pixels is ambiguous."""
@@ -80,9 +80,14 @@ def robot_difference(s1: WorldState, s2: WorldState, ignore: tuple[str, ...] = (
 
 
 def changed_fraction(rgb1: np.ndarray, rgb2: np.ndarray, delta: int) -> float:
-    """Fraction of pixels where any channel differs by more than ``delta``."""
+    """Fraction of pixels where any channel differs by more than ``delta``, after a 3x3
+    morphological opening that drops one-pixel edge slivers (sub-mrad joint jitter)."""
+    import cv2
+
     d = np.abs(rgb1.astype(np.int16) - rgb2.astype(np.int16)).max(axis=-1)
-    return float((d > delta).mean())
+    changed = (d > delta).astype(np.uint8)
+    opened = cv2.morphologyEx(changed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    return float(opened.mean())
 
 
 def label_outcome(s1: WorldState, s2: WorldState, f1: Frame, f2: Frame, seg_ids: dict[str, int],

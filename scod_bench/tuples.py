@@ -26,6 +26,8 @@ class SCTuple:
     mask2: np.ndarray
     outcome: str
     meta: dict[str, Any] = field(default_factory=dict)
+    seg: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+    """Optional raw per-actor segmentation (H x W int32) of obs1/obs2; not written by the writers."""
 
     @property
     def ambiguous(self) -> bool:

@@ -31,6 +31,25 @@ def ensure_runtime_dir() -> None:
         os.environ["XDG_RUNTIME_DIR"] = path
 
 
+VULKAN_FIX = ("install Mesa lavapipe >= 24.3 (Debian 13: mesa-vulkan-drivers; Debian 12: "
+              "mesa-vulkan-drivers from bookworm-backports), or run `make setup`; `scod-bench doctor` checks it")
+
+
+def check_renderer() -> str:
+    """Name of the Vulkan device SAPIEN renders with; raises RendererUnavailable if there is none."""
+    import sapien
+
+    ensure_runtime_dir()
+    sapien.render.set_log_level("off")
+    try:
+        name = sapien.render.RenderSystem().device.name
+    except RuntimeError as exc:
+        raise RendererUnavailable(f"SAPIEN found no Vulkan device ({exc}); {VULKAN_FIX}") from exc
+    finally:
+        sapien.render.set_log_level(os.environ.get("MS_RENDERER_LOG_LEVEL", "warn"))
+    return name
+
+
 @dataclass(frozen=True)
 class CameraConfig:
     """Head camera: vertical field of view (degrees) and square resolution (pixels)."""
@@ -88,6 +107,7 @@ class SimSession:
 
         from . import env as _env  # noqa: F401  (registers the environment)
 
+        check_renderer()
         try:
             env = gym.make(
                 _env.ENV_ID, layout=layout, obs_mode="rgb+segmentation", control_mode=CONTROL_MODE,
@@ -98,11 +118,8 @@ class SimSession:
             )
         except RuntimeError as exc:  # SAPIEN raises RuntimeError when Vulkan is missing
             msg = str(exc)
-            if "vulkan" in msg.lower() or "render" in msg.lower() or "device" in msg.lower():
-                raise RendererUnavailable(
-                    f"SAPIEN cannot render ({msg.splitlines()[0]}); install Mesa lavapipe >= 24.3 "
-                    "(Debian: mesa-vulkan-drivers, bookworm-backports on Debian 12) or run `scod-bench doctor`"
-                ) from exc
+            if any(k in msg.lower() for k in ("vulkan", "vk::", "render", "device", "driver")):
+                raise RendererUnavailable(f"SAPIEN cannot render ({msg.splitlines()[0]}); {VULKAN_FIX}") from exc
             raise
         return env.unwrapped
 
@@ -113,8 +130,8 @@ class SimSession:
         return self.env.agent.robot
 
     def load(self, layout: HomeLayout) -> None:
-        """Make ``layout`` the current scene (rebuild only if its scene config differs)."""
-        if layout.config == self.layout.config and layout.palette == self.layout.palette:
+        """Make ``layout`` the current scene (rebuilds the scene only if the layout differs)."""
+        if layout == self.layout:
             return
         self.env.reset(options={"reconfigure": True, "layout": layout})
         self.layout = layout

@@ -1,0 +1,160 @@
+"""``scod-bench`` command line. Library code raises; only this module prints and exits."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .errors import ScodError
+
+DEMO_SCENE_SEEDS = range(0, 8)
+
+
+def _add_scene_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scene-family", default="apartment", help="scene family id (default: apartment)")
+    p.add_argument("--scene-seed", type=int, default=0, help="layout seed within the family (default: 0)")
+    p.add_argument("--object-set", default="set-a", help="object set id (default: set-a)")
+    p.add_argument("--palettes", nargs="+", default=None, help="palette ids the scene may use (default: the seen ones)")
+    p.add_argument("--seed", type=int, default=0, help="tuple seed: start pose, actions, permutation (default: 0)")
+    p.add_argument("--fov", type=float, default=45.0, help="head camera vertical field of view, degrees (default: 45)")
+    p.add_argument("--resolution", type=int, default=128, help="image size in pixels, 128 or 256 (default: 128)")
+    p.add_argument("--out", type=Path, required=True, help="output directory (must not exist)")
+
+
+def _configs(args):
+    from .experiment import ActionConfig, ExperimentConfig
+    from .sim.layout import SEEN_PALETTES, SceneConfig
+    from .sim.session import CameraConfig
+
+    scene = SceneConfig(args.scene_family, args.scene_seed, tuple(args.palettes or SEEN_PALETTES), args.object_set)
+    camera = CameraConfig(args.fov, args.resolution)
+    camera.validate()
+    dofs = tuple(getattr(args, "dofs", None) or ActionConfig().dofs)
+    from .sim.dofs import resolve_dofs
+
+    resolve_dofs(dofs)
+    return scene, ExperimentConfig(scene=scene, camera=camera, actions=ActionConfig(dofs=dofs))
+
+
+def _check_out(out: Path) -> None:
+    if out.exists():
+        raise ScodError(f"{out} already exists; choose another --out or remove it")
+
+
+def cmd_experiment(args) -> int:
+    from .sim.layout import build_layout
+
+    scene, cfg = _configs(args)
+    _check_out(args.out)
+    layout = build_layout(scene)
+    from .experiment import run_sc_experiment
+    from .sim.session import SimSession
+    from .tuple_io import write_tuple_dir
+
+    session = SimSession(layout, cfg.camera)
+    try:
+        tup = run_sc_experiment(session, layout, args.seed, cfg, situation=args.situation)
+    finally:
+        session.close()
+    write_tuple_dir(tup, args.out)
+    _summary(tup, args.out)
+    return 0
+
+
+def cmd_procedural(args) -> int:
+    from .procedural import run_procedural_tuple
+    from .sim.layout import build_layout
+    from .sim.session import SimSession
+    from .tuple_io import write_tuple_dir
+
+    scene, cfg = _configs(args)
+    _check_out(args.out)
+    layout = build_layout(scene)
+    session = SimSession(layout, cfg.camera)
+    try:
+        tup = run_procedural_tuple(session, layout, args.seed, cfg, outcome=args.outcome)
+    finally:
+        session.close()
+    write_tuple_dir(tup, args.out)
+    _summary(tup, args.out)
+    return 0
+
+
+def _summary(tup, out: Path) -> None:
+    d = tup.meta.get("diagnostics", {})
+    flag = " (ambiguous: " + "; ".join(tup.meta.get("ambiguous_reasons", [])) + ")" if tup.ambiguous else ""
+    print(f"{out}: outcome={tup.outcome}{flag} mask_pixels={d.get('mask_pixels')} "
+          f"max_joint_diff={d.get('max_joint_diff')}")
+
+
+def cmd_demo(args) -> int:
+    """One unambiguous SC-experiment of each outcome, as PNG + JSON."""
+    from .demo import run_demo
+
+    results = run_demo(args.out, progress=True)
+    print(json.dumps({k: str(v) for k, v in results.items()}, indent=2))
+    return 0
+
+
+def cmd_doctor(args) -> int:
+    from .doctor import run_doctor
+
+    rep = run_doctor()
+    width = max(len(k) for k, _ in rep.lines)
+    for k, v in rep.lines:
+        print(f"{k:<{width}}  {v}")
+    for p in rep.problems:
+        print(f"problem: {p}", file=sys.stderr)
+    return 0 if rep.ok else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="scod-bench", description=__doc__.split("\n")[0] if __doc__ else None)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    e = sub.add_parser("experiment", help="run one SC-experiment and write obs/mask PNGs + meta.json",
+                       description="Play a random action sequence in two orders from one start state in a "
+                                   "procedural home and label the outcome from simulator state.")
+    _add_scene_args(e)
+    e.add_argument("--dofs", nargs="+", default=None,
+                   help="DOFs to command (default: shoulder_pan_joint; also base_rotation, other arm/body joints)")
+    e.add_argument("--situation", choices=["immovable", "object", "open"], default=None,
+                   help="force the start situation (default: drawn from the seed)")
+    e.set_defaults(func=cmd_experiment)
+
+    g = sub.add_parser("procedural", help="make one procedural training tuple (paper Sec. 2.3)")
+    _add_scene_args(g)
+    g.add_argument("--outcome", choices=["identical", "different", "moved"], default=None,
+                   help="force the tuple kind (default: drawn from the seed)")
+    g.set_defaults(func=cmd_procedural)
+
+    d = sub.add_parser("demo", help="the embedded default: one SC-experiment of each outcome")
+    d.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory (default: out/demo)")
+    d.set_defaults(func=cmd_demo)
+
+    doc = sub.add_parser("doctor", help="check Python, torch, SAPIEN/ManiSkill and the Vulkan device")
+    doc.set_defaults(func=cmd_doctor)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    t0 = time.time()
+    try:
+        rc = args.func(args)
+    except ScodError as exc:
+        print(f"scod-bench {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    if args.command not in ("doctor",):
+        print(f"done in {time.time() - t0:.1f} s", file=sys.stderr)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

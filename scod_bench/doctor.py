@@ -1,0 +1,68 @@
+"""Environment check: can this machine generate data? (``scod-bench doctor``)."""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+from dataclasses import dataclass, field
+
+from .versions import _version
+
+FIX_VULKAN = (
+    "install the CPU Vulkan driver: Debian 13 `apt-get install mesa-vulkan-drivers`; Debian 12 "
+    "`apt-get install -t bookworm-backports mesa-vulkan-drivers` (needs Mesa >= 24.3), or run `make setup`"
+)
+
+
+@dataclass
+class DoctorReport:
+    lines: list[tuple[str, str]] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+
+def _vulkan_device() -> tuple[str | None, str | None]:
+    """(device name, error) as seen by SAPIEN, probed in a subprocess so a crash cannot kill us."""
+    code = "from scod_bench.sim.session import check_renderer\nprint(check_renderer())\n"
+    try:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        return None, "timed out creating a SAPIEN render system"
+    if out.returncode != 0:
+        err = (out.stderr.strip().splitlines() or ["unknown error"])[-1]
+        return None, err
+    return out.stdout.strip().splitlines()[-1], None
+
+
+def mesa_version() -> str | None:
+    try:
+        out = subprocess.run(["dpkg-query", "-W", "-f=${Version}", "mesa-vulkan-drivers"],
+                             capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return out.stdout.strip() or None
+
+
+def run_doctor() -> DoctorReport:
+    rep = DoctorReport()
+    rep.lines.append(("python", platform.python_version()))
+    for dist in ("torch", "sapien", "mani_skill", "datasets", "pycocotools", "numpy"):
+        rep.lines.append((dist, _version(dist) or "not installed"))
+    rep.lines.append(("mesa-vulkan-drivers", mesa_version() or "not installed (dpkg)"))
+    if _version("sapien") is None or _version("mani_skill") is None:
+        rep.problems.append("SAPIEN/ManiSkill missing: `pip install 'scod-bench[sim]'` or run `make setup`")
+        rep.lines.append(("vulkan device", "unknown (SAPIEN not installed)"))
+    else:
+        name, err = _vulkan_device()
+        rep.lines.append(("vulkan device", name or f"none ({err})"))
+        if name is None:
+            rep.problems.append(f"SAPIEN cannot render: {err}; {FIX_VULKAN}")
+        else:
+            kind = "CPU (llvmpipe/lavapipe)" if "llvmpipe" in name.lower() else "GPU"
+            rep.lines.append(("renderer kind", kind))
+    rep.lines.append(("generation possible", "yes" if rep.ok else "no"))
+    return rep

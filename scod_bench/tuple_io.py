@@ -1,0 +1,71 @@
+"""Write and read one tuple as a directory of PNG + JSON files (no simulator import).
+
+Layout of ``DIR``: ``obs1.png``, ``obs2.png`` (RGB, 8 bit), ``mask1.png``,
+``mask2.png`` (1-bit grey PNG, 1 = differs), ``meta.json`` (UTF-8, sorted keys;
+``"outcome"`` in identical|different|moved plus diagnostics). The directory is
+written under a temporary name and renamed when complete, so a failure leaves
+no partial output.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .errors import ScodError
+from .tuples import SCTuple
+
+FILES = ("obs1.png", "obs2.png", "mask1.png", "mask2.png", "meta.json")
+
+
+def _write_png(path: Path, img: np.ndarray, bits1: bool = False) -> None:
+    if bits1:
+        ok, buf = cv2.imencode(".png", img.astype(np.uint8), [cv2.IMWRITE_PNG_BILEVEL, 1])
+    else:
+        ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise ScodError(f"could not encode {path.name}")
+    path.write_bytes(buf.tobytes())
+
+
+def write_tuple_dir(tup: SCTuple, out: Path, overwrite: bool = False) -> Path:
+    """Write ``tup`` to directory ``out`` atomically; refuses to replace it unless ``overwrite``."""
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise ScodError(f"{out} already exists; choose another --out or remove it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        _write_png(tmp / "obs1.png", tup.obs1)
+        _write_png(tmp / "obs2.png", tup.obs2)
+        _write_png(tmp / "mask1.png", tup.mask1, bits1=True)
+        _write_png(tmp / "mask2.png", tup.mask2, bits1=True)
+        meta = dict(tup.meta, outcome=tup.outcome)
+        (tmp / "meta.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def read_tuple_dir(path: Path) -> SCTuple:
+    """Read a directory written by :func:`write_tuple_dir`."""
+    path = Path(path)
+    missing = [f for f in FILES if not (path / f).exists()]
+    if missing:
+        raise ScodError(f"{path} is not a tuple directory (missing {', '.join(missing)})")
+    obs1 = cv2.cvtColor(cv2.imread(str(path / "obs1.png"), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    obs2 = cv2.cvtColor(cv2.imread(str(path / "obs2.png"), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    m1 = cv2.imread(str(path / "mask1.png"), cv2.IMREAD_GRAYSCALE) > 0
+    m2 = cv2.imread(str(path / "mask2.png"), cv2.IMREAD_GRAYSCALE) > 0
+    meta = json.loads((path / "meta.json").read_text())
+    return SCTuple(obs1, obs2, m1, m2, meta["outcome"], meta)

@@ -1,0 +1,76 @@
+"""SC-experiments rendered with SAPIEN on the CPU, labelled from simulator state."""
+
+import numpy as np
+import pytest
+
+from scod_bench.experiment import ExperimentConfig, run_sc_experiment
+from scod_bench.seeding import rng_for
+from scod_bench.sim.layout import SceneConfig, build_layout
+from scod_bench.sim.scripted import ROBOT_BASE, scripted_home
+from scod_bench.sim.start import StartConfig, sample_joints
+from scod_bench.sim.state import StartState
+
+# Sweep 0.5 rad towards +pan then back, versus back first then forward.
+SWEEP = np.array([[0.1]] * 5 + [[-0.1]] * 5)
+SWAP_HALVES = np.array(list(range(5, 10)) + list(range(5)))
+
+
+def _scripted(session, wall=False, box=False):
+    layout = scripted_home(wall_beside_arm=wall, box_in_sweep=box)
+    joints = sample_joints(rng_for("scripted", 0), StartConfig())
+    joints["shoulder_pan_joint"] = 0.0
+    start = StartState(ROBOT_BASE, joints, layout.objects, "scripted")
+    return run_sc_experiment(session, layout, 0, ExperimentConfig(), start=start, sequence=(SWEEP, SWAP_HALVES))
+
+
+def test_arm_beside_a_wall_is_different_with_all_ones_masks(session):
+    t = _scripted(session, wall=True)
+    assert t.outcome == "different" and not t.ambiguous
+    assert t.mask1.all() and t.mask2.all()
+    assert t.meta["diagnostics"]["max_joint"] == "shoulder_pan_joint"
+    assert t.meta["diagnostics"]["max_joint_diff"] > 0.1
+
+
+def test_same_sequence_in_open_space_is_identical_with_empty_masks(session):
+    t = _scripted(session)
+    assert t.outcome == "identical"
+    assert not t.mask1.any() and not t.mask2.any()
+    assert t.meta["diagnostics"]["max_joint_diff"] < 0.005
+
+
+def test_object_in_the_sweep_is_moved_and_masks_are_its_segmentation(session):
+    t = _scripted(session, box=True)
+    assert t.outcome == "moved" and not t.ambiguous
+    assert t.meta["diagnostics"]["moved_objects"] == ["object-0"]
+    sid = session.segmentation_ids()["object-0"]
+    seg1, seg2 = t.seg
+    assert np.array_equal(t.mask1, seg1 == sid) and np.array_equal(t.mask2, seg2 == sid)
+    assert t.mask1.sum() > 100 and not np.array_equal(t.mask1, t.mask2)
+
+
+def test_tuple_has_paper_shaped_arrays_and_metadata(session, default_layout):
+    t = run_sc_experiment(session, default_layout, 3)
+    assert t.obs1.shape == (128, 128, 3) and t.obs1.dtype == np.uint8
+    assert t.mask1.shape == (128, 128) and t.mask1.dtype == bool
+    m = t.meta
+    assert m["seed"] == 3 and len(m["actions"]) == 20 and sorted(m["permutation"]) == list(range(20))
+    assert m["dofs"] == ["shoulder_pan_joint"] and m["outcome"] == t.outcome
+    for key in ("start_pose", "diagnostics", "software", "generator_version", "scene_family", "scene_seed"):
+        assert key in m
+
+
+def test_all_three_outcomes_occur_over_30_seeds_in_the_default_family(session):
+    outcomes = set()
+    for seed in range(30):
+        layout = build_layout(SceneConfig("apartment", seed // 10))
+        outcomes.add(run_sc_experiment(session, layout, seed).outcome)
+    assert outcomes == {"identical", "different", "moved"}
+
+
+def test_base_rotation_dof_runs_an_experiment(session, default_layout):
+    from scod_bench.experiment import ActionConfig
+
+    cfg = ExperimentConfig(actions=ActionConfig(dofs=("base_rotation",)))
+    t = run_sc_experiment(session, default_layout, 5, cfg, situation="open")
+    assert t.meta["dofs"] == ["base_rotation"] and t.outcome in ("identical", "different", "moved")
+    assert t.meta["diagnostics"]["base_yaw_diff"] < 0.02
