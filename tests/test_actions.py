@@ -33,7 +33,7 @@ def test_sampler_rejects_sequences_reaching_the_limit_in_either_order():
 def test_sampler_gives_up_with_a_clear_error_when_no_sequence_fits():
     cfg = ActionConfig(amplitude=(0.09, 0.1), max_resample=20)
     with pytest.raises(SamplingError, match="joint limits"):
-        sample_actions(rng_for("t", 0), cfg, np.array([1.58]), PAN_LIMITS)
+        sample_actions(rng_for("t", 0), cfg, np.array([0.0]), np.array([[-0.1, 0.1]]))
 
 
 def test_permutation_is_never_the_identity_and_keeps_the_multiset():
