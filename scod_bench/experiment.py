@@ -26,6 +26,7 @@ from .tuples import SCTuple
 from .versions import software_versions
 
 GENERATOR_VERSION = "1.0.0"
+MAX_START_ATTEMPTS = 5
 
 
 @dataclass(frozen=True)
@@ -122,18 +123,27 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
     session.load(layout)
     rng = rng_for("sc-experiment", seed)
     dofs = resolve_dofs(cfg.actions.dofs)
-    if start is None:
-        start = sample_start(rng, layout, cfg.start, situation)
-    session.set_start(start, cfg.settle)
-    saved = session.save_state()
+    given_start = start
     limits = session.joint_limits()
-    q0 = session.world_state()
-    base_joints = {"root_z_rotation_joint": q0.robot.base[2]}
-    start_q = np.array([base_joints.get(d.joint, q0.robot.joints.get(d.joint, 0.0)) for d in dofs])
     lim = np.array([limits[d.joint] for d in dofs], float)
-    if sequence is None:
-        actions, perm, rejected = sample_actions(rng, cfg.actions, start_q, lim)
-    else:
+    for start_attempt in range(MAX_START_ATTEMPTS):
+        start = given_start or sample_start(rng, layout, cfg.start, situation)
+        session.set_start(start, cfg.settle)
+        saved = session.save_state()
+        q0 = session.world_state()
+        base_joints = {"root_z_rotation_joint": q0.robot.base[2]}
+        start_q = np.array([base_joints.get(d.joint, q0.robot.joints.get(d.joint, 0.0)) for d in dofs])
+        if sequence is not None:
+            break
+        try:
+            actions, perm, rejected = sample_actions(rng, cfg.actions, start_q, lim)
+            break
+        except SamplingError:
+            # the settled start sits too close to a joint limit (e.g. the arm was pushed
+            # at placement): draw another start, deterministically from the same rng
+            if given_start is not None or start_attempt == MAX_START_ATTEMPTS - 1:
+                raise
+    if sequence is not None:
         actions, perm, rejected = np.asarray(sequence[0], float), np.asarray(sequence[1], int), 0
         if actions.shape != (len(perm), len(dofs)) or sorted(perm.tolist()) != list(range(len(perm))):
             raise ConfigError("sequence must be (actions of shape (L, n_dofs), a permutation of range(L))")
@@ -152,7 +162,7 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
         "fov_deg": cfg.camera.fov_deg, "resolution": cfg.camera.resolution,
         "dofs": list(cfg.actions.dofs), "action_length": cfg.actions.length,
         "actions": np.round(actions, 6).tolist(), "permutation": perm.tolist(),
-        "rejected_sequences": rejected, "start_pose": _start_meta(start),
+        "rejected_sequences": rejected, "rejected_starts": start_attempt, "start_pose": _start_meta(start),
         "diagnostics": lab.diagnostics, "generator_version": GENERATOR_VERSION,
         "config": _config_meta(cfg), "software": software_versions(),
     }
