@@ -11,6 +11,7 @@ Usage: python bench/bench_experiment.py [N] [--resolution 128|256]
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
@@ -19,7 +20,7 @@ import numpy as np
 from scod_bench.experiment import ExperimentConfig, run_sc_experiment
 from scod_bench.procedural import run_procedural_tuple
 from scod_bench.sim.layout import SceneConfig, build_layout
-from scod_bench.sim.session import CameraConfig, SimSession
+from scod_bench.sim.session import CameraConfig, SimSession, check_renderer
 
 
 def main() -> None:
@@ -29,6 +30,7 @@ def main() -> None:
     args = ap.parse_args()
     cfg = ExperimentConfig(camera=CameraConfig(45.0, args.resolution))
     layout = build_layout(SceneConfig("apartment", 0))
+    device = check_renderer()
     t0 = time.perf_counter()
     session = SimSession(layout, cfg.camera)
     startup = time.perf_counter() - t0
@@ -56,8 +58,8 @@ def main() -> None:
     render_s = time.perf_counter() - t0
     floor = phys_s + render_s
 
-    print(f"machine: {platform.processor() or platform.machine()}, {platform.python_version()}, "
-          f"renderer: {session.env.scene.px.__class__.__name__}/{args.resolution}px")
+    print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+          f"Vulkan device: {device}, {args.resolution}x{args.resolution} px")
     print(f"session start-up (scene build + shader compile): {startup:.1f} s")
     print(f"SC-experiments:      {args.n / sc_s:7.2f} /s  ({sc_s / args.n * 1000:.0f} ms each, {steps / args.n:.1f} control steps each)")
     print(f"procedural tuples:   {args.n / proc_s:7.2f} /s  ({proc_s / args.n * 1000:.0f} ms each)")
