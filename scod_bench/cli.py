@@ -21,6 +21,8 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="tuple seed: start pose, actions, permutation (default: 0)")
     p.add_argument("--fov", type=float, default=45.0, help="head camera vertical field of view, degrees (default: 45)")
     p.add_argument("--resolution", type=int, default=128, help="image size in pixels, 128 or 256 (default: 128)")
+    p.add_argument("--render-device", choices=["cpu", "gpu"], default="cpu",
+                   help="render on the CPU (lavapipe, default) or on a GPU when one is present")
     p.add_argument("--out", type=Path, required=True, help="output directory (must not exist)")
 
 
@@ -39,6 +41,12 @@ def _configs(args):
     return scene, ExperimentConfig(scene=scene, camera=camera, actions=ActionConfig(dofs=dofs))
 
 
+def _backend(args):
+    from .sim.session import BackendConfig
+
+    return BackendConfig(sim="physx_cpu", render=args.render_device)
+
+
 def _check_out(out: Path) -> None:
     if out.exists():
         raise ScodError(f"{out} already exists; choose another --out or remove it")
@@ -54,7 +62,7 @@ def cmd_experiment(args) -> int:
     from .sim.session import SimSession
     from .tuple_io import write_tuple_dir
 
-    session = SimSession(layout, cfg.camera)
+    session = SimSession(layout, cfg.camera, _backend(args))
     try:
         tup = run_sc_experiment(session, layout, args.seed, cfg, situation=args.situation)
     finally:
@@ -73,7 +81,7 @@ def cmd_procedural(args) -> int:
     scene, cfg = _configs(args)
     _check_out(args.out)
     layout = build_layout(scene)
-    session = SimSession(layout, cfg.camera)
+    session = SimSession(layout, cfg.camera, _backend(args))
     try:
         tup = run_procedural_tuple(session, layout, args.seed, cfg, outcome=args.outcome)
     finally:
@@ -112,7 +120,7 @@ def cmd_doctor(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="scod-bench", description=__doc__.split("\n")[0] if __doc__ else None)
+    p = argparse.ArgumentParser(prog="scod-bench", description="Generate and inspect SC-experiments for the SCOD benchmark (SAPIEN + ManiSkill3, Fetch).")
     sub = p.add_subparsers(dest="command", required=True)
 
     e = sub.add_parser("experiment", help="run one SC-experiment and write obs/mask PNGs + meta.json",
