@@ -47,7 +47,7 @@ def main() -> None:
         run_procedural_tuple(session, layout, i, cfg)
     proc_s = time.perf_counter() - t0
 
-    hold = session.hold_action()
+    hold = session.action()
     t0 = time.perf_counter()
     for _ in range(steps):
         session.env.apply_action(hold)

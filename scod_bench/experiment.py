@@ -37,7 +37,7 @@ class ActionConfig:
     """DOF names (``sim/dofs.py``); default: the arm DOF closest to the body."""
     length: int = 20
     """Commands per sequence."""
-    amplitude: tuple[float, float] = (0.03, 0.1)
+    amplitude: tuple[float, float] = (0.02, 0.07)
     """|delta| per command, rad (m for the torso)."""
     limit_margin: float = 0.05
     """Partial sums must stay this far inside the joint limits, in both orders."""
@@ -93,7 +93,7 @@ def play(session: SimSession, dofs: tuple[DofSpec, ...], sequence: np.ndarray, s
     """Send each command for 0.1 s, then hold still until settled; returns settle steps."""
     for deltas in sequence:
         session.command(dofs, deltas)
-    return session.settle(settle)
+    return session.settle(settle, dofs)
 
 
 def _start_meta(start: StartState) -> dict[str, Any]:

@@ -30,7 +30,8 @@ class LabelConfig:
     """Object displacement between the two rollouts above which it 'moved'."""
     obj_rot_tol_deg: float = 5.0
     ambiguity_band: tuple[float, float] = (0.5, 2.0)
-    """A ratio value/tolerance inside this band marks the tuple ambiguous."""
+    """A robot ratio value/tolerance inside this band marks the tuple ambiguous; for objects,
+    a ratio in (band[0], 1) with visibly changed pixels does (moved, but not labelled so)."""
     pixel_delta: int = 12
     """A pixel 'differs' when any channel differs by more than this (0-255)."""
     min_visible_px: int = 1
@@ -114,11 +115,12 @@ def label_outcome(s1: WorldState, s2: WorldState, f1: Frame, f2: Frame, seg_ids:
                 "pixels1": int(m1.sum()), "pixels2": int(m2.sum()), "xor_pixels": int((m1 ^ m2).sum()),
             }
         visible = max(m1.sum(), m2.sum()) >= cfg.min_visible_px
-        if lo < obj_ratio < hi and visible:
-            reasons.append(f"object {name} moved near the tolerance ({disp:.4f} m, {rot:.2f} deg)")
+        pixels_changed = int((m1 ^ m2).sum()) >= cfg.min_mask_change_px
+        if lo < obj_ratio < 1.0 and pixels_changed:
+            reasons.append(f"object {name} moved visibly but below the tolerance ({disp:.4f} m, {rot:.2f} deg)")
         if obj_ratio >= 1.0 and visible:
             moved_visible.append(name)
-            if int((m1 ^ m2).sum()) < cfg.min_mask_change_px:
+            if not pixels_changed:
                 reasons.append(f"object {name} moved but its pixels barely changed")
     diag = {**{k: (round(v, 6) if isinstance(v, float) else v) for k, v in robot.items()},
             "robot_ratio": round(ratio, 4), "changed_pixel_fraction": round(frac, 6),

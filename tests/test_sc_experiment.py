@@ -10,9 +10,9 @@ from scod_bench.sim.scripted import ROBOT_BASE, scripted_home
 from scod_bench.sim.start import StartConfig, sample_joints
 from scod_bench.sim.state import StartState
 
-# Sweep 0.5 rad towards +pan then back, versus back first then forward.
-SWEEP = np.array([[0.1]] * 5 + [[-0.1]] * 5)
-SWAP_HALVES = np.array(list(range(5, 10)) + list(range(5)))
+# Sweep 0.49 rad towards +pan then back, versus back first then forward.
+SWEEP = np.array([[0.07]] * 7 + [[-0.07]] * 7)
+SWAP_HALVES = np.array(list(range(7, 14)) + list(range(7)))
 
 
 def _scripted(session, wall=False, box=False):
@@ -35,7 +35,7 @@ def test_same_sequence_in_open_space_is_identical_with_empty_masks(session):
     t = _scripted(session)
     assert t.outcome == "identical"
     assert not t.mask1.any() and not t.mask2.any()
-    assert t.meta["diagnostics"]["max_joint_diff"] < 0.005
+    assert t.meta["diagnostics"]["max_joint_diff"] < 0.001
 
 
 def test_object_in_the_sweep_is_moved_and_masks_are_its_segmentation(session):
@@ -74,3 +74,21 @@ def test_base_rotation_dof_runs_an_experiment(session, default_layout):
     t = run_sc_experiment(session, default_layout, 5, cfg, situation="open")
     assert t.meta["dofs"] == ["base_rotation"] and t.outcome in ("identical", "different", "moved")
     assert t.meta["diagnostics"]["base_yaw_diff"] < 0.02
+
+
+def test_a_tuple_does_not_depend_on_what_the_session_ran_before(default_layout):
+    from scod_bench.procedural import run_procedural_tuple
+    from scod_bench.sim.session import SimSession
+
+    fresh = SimSession(default_layout)
+    try:
+        first = run_sc_experiment(fresh, default_layout, 11)
+        for seed in range(3):
+            run_sc_experiment(fresh, default_layout, seed)
+        run_procedural_tuple(fresh, default_layout, 1)
+        fresh.load(build_layout(SceneConfig("apartment", 1)))  # rebuild away and back
+        again = run_sc_experiment(fresh, default_layout, 11)
+    finally:
+        fresh.close()
+    assert np.array_equal(first.obs1, again.obs1) and np.array_equal(first.obs2, again.obs2)
+    assert np.array_equal(first.mask1, again.mask1) and first.meta == again.meta

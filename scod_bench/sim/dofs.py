@@ -41,6 +41,12 @@ DOFS["base_rotation"] = DofSpec("base_rotation", 12, 3.14 * CONTROL_DT, "root_z_
 
 DEFAULT_DOFS = ("shoulder_pan_joint",)
 
+LEAD = 0.1
+"""Max distance (rad or m) a joint target may run ahead of the measured position."""
+
+HELD_DOFS: dict[str, DofSpec] = {n: d for n, d in DOFS.items() if n != "base_rotation"}
+"""Joints held at their start position whenever they are not commanded."""
+
 
 def resolve_dofs(names: tuple[str, ...] | list[str]) -> tuple[DofSpec, ...]:
     """DofSpecs for ``names``; raises ConfigError naming the valid choices."""

@@ -27,6 +27,8 @@ AGENT_UID = "fetch_scod"
 CAMERA_UID = "fetch_head"
 SIM_FREQ = 100
 CONTROL_FREQ = 10
+ARM_STIFFNESS = 1e4  # N m / rad (ManiSkill's Fetch: 1e3)
+ARM_DAMPING = 2e2  # N m s / rad (ManiSkill's Fetch: 1e2)
 
 
 @register_agent(override=True)
@@ -34,6 +36,17 @@ class FetchHeadCamera(Fetch):
     """ManiSkill's Fetch with only its head camera (the hand camera is not rendered)."""
 
     uid = AGENT_UID
+
+    @property
+    def _controller_configs(self):
+        """ManiSkill's configs with a stiffer arm drive: PD tracking lag is D/K x speed, so
+        K = 1e4, D = 2e2 keeps it at 0.02 rad at 1 rad/s, below the session's target lead."""
+        configs = super()._controller_configs
+        for mode in configs.values():
+            arm = mode["arm"]
+            if hasattr(arm, "stiffness") and not isinstance(arm.stiffness, (list, tuple)):
+                arm.stiffness, arm.damping = ARM_STIFFNESS, ARM_DAMPING
+        return configs
 
     @property
     def _sensor_configs(self):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError, RendererUnavailable
-from .dofs import ACTION_DIM, CONTROL_MODE, GRIPPER_INDEX, DofSpec, gripper_action
+from .dofs import ACTION_DIM, CONTROL_MODE, DOFS, GRIPPER_INDEX, HELD_DOFS, LEAD, DofSpec, gripper_action
 from .layout import HomeLayout
 from .state import Frame, RobotState, StartState, WorldState
 
@@ -98,6 +98,10 @@ class SimSession:
         self.layout = layout
         self.reconfigure_count = 1
         self._joint_names = [j.name for j in self.robot.get_active_joints()]
+        self._joint_index = {n: i for i, n in enumerate(self._joint_names)}
+        self._start_targets: dict[str, float] = {}
+        self._targets: dict[str, float] = {}
+        self._gripper = 0.0
         self._limits = {
             n: (float(lo), float(hi)) for n, (lo, hi) in zip(self._joint_names, self.robot.get_qlimits()[0].cpu().numpy())
         }
@@ -172,35 +176,58 @@ class SimSession:
             actor.set_angular_velocity(torch.zeros((1, 3)))
         self.env.agent.controller.reset()
         self._gripper = float(values.get("l_gripper_finger_joint", 0.0))
+        self._start_targets = {n: float(v) for n, v in start.joints.items() if n in HELD_DOFS}
+        self._targets = dict(self._start_targets)
         self.settle(settle)
 
     def save_state(self) -> dict:
         return self.env.get_state_dict()
 
     def restore_state(self, state: dict) -> None:
-        """Restore a saved state and reset the PD controller targets to the restored joints."""
+        """Restore a state saved right after ``set_start`` and reset the controller and the
+        joint targets to that start."""
         self.env.set_state_dict(state)
         self.env.agent.controller.reset()
+        self._targets = dict(self._start_targets)
 
     # --- control -------------------------------------------------------------------
 
-    def hold_action(self) -> np.ndarray:
+    def action(self, dofs: tuple[DofSpec, ...] = (), deltas: np.ndarray | None = None) -> np.ndarray:
+        """The 13-float action for one control step.
+
+        A commanded joint DOF moves its target by its delta, but the target may lead the
+        measured position by at most ``LEAD`` (rad or m): in free space the robot tracks the
+        running sum of commands exactly (so orders commute), while a blocked joint cannot
+        wind its target up into the obstacle (so orders do not). Every other arm, head and
+        torso joint is held at its start position. ``base_rotation`` is a yaw-rate command
+        (0.1 s); the gripper holds its start opening.
+        """
         a = np.zeros(ACTION_DIM, dtype=np.float32)
-        a[GRIPPER_INDEX] = gripper_action(getattr(self, "_gripper", 0.0))
+        a[GRIPPER_INDEX] = gripper_action(self._gripper)
+        q = self.robot.get_qpos()[0].cpu().numpy()
+        moves = dict(zip((d.name for d in dofs), deltas if deltas is not None else np.zeros(len(dofs))))
+        for name, spec in HELD_DOFS.items():
+            if name not in self._targets:
+                continue
+            qi = float(q[self._joint_index[name]])
+            target = self._targets[name] + float(moves.get(name, 0.0))
+            target = min(max(target, qi - LEAD), qi + LEAD)
+            self._targets[name] = target
+            a[spec.index] = float(np.clip((target - qi) / spec.per_unit, -1.0, 1.0))
+        if "base_rotation" in moves:
+            spec = DOFS["base_rotation"]
+            a[spec.index] = float(np.clip(moves["base_rotation"] / spec.per_unit, -1.0, 1.0))
         return a
 
     def command(self, dofs: tuple[DofSpec, ...], deltas: np.ndarray) -> None:
         """Hold one command for 0.1 s: ``deltas`` (len(dofs),) joint deltas in rad (or m)."""
-        a = self.hold_action()
-        for d, v in zip(dofs, deltas):
-            a[d.index] = float(np.clip(v / d.per_unit, -1.0, 1.0))
-        self.env.apply_action(a)
+        self.env.apply_action(self.action(dofs, deltas))
 
-    def settle(self, cfg: SettleConfig = SettleConfig()) -> int:
-        """Hold still until speeds drop below the thresholds; returns the steps taken."""
-        hold = self.hold_action()
+    def settle(self, cfg: SettleConfig = SettleConfig(), dofs: tuple[DofSpec, ...] = ()) -> int:
+        """Hold still (commanded ``dofs`` where they are, the rest at their start) until
+        joint and object speeds drop below the thresholds; returns the steps taken."""
         for step in range(1, cfg.max_steps + 1):
-            self.env.apply_action(hold)
+            self.env.apply_action(self.action(dofs))
             if step >= cfg.min_steps and self._at_rest(cfg):
                 return step
         return cfg.max_steps
