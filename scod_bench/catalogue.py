@@ -78,6 +78,7 @@ class ObjectFamily:
     file: str | None = None
     up_axis: str = "z"
     texture: tuple[str, ...] = ("plain",)
+    proportions: tuple[float, float, float] | None = None  # mesh extents / largest extent
 
 
 @dataclass(frozen=True)
@@ -166,6 +167,7 @@ def _objects(d: dict[str, Any]) -> dict[str, ObjectFamily]:
             oid, o["kind"], _rng(o["size_m"]), float(o["density_kg_m3"]), float(o["fill"]),
             o["colors"], o.get("shape"), o.get("file"), o.get("up_axis", "z"),
             tuple(o.get("texture", ["plain"])),
+            tuple(o["proportions"]) if "proportions" in o else None,
         )
     return out
 

@@ -164,7 +164,7 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
         "actions": np.round(actions, 6).tolist(), "permutation": perm.tolist(),
         "rejected_sequences": rejected, "rejected_starts": start_attempt, "start_pose": _start_meta(start),
         "diagnostics": lab.diagnostics, "generator_version": GENERATOR_VERSION,
-        "config": _config_meta(cfg), "software": software_versions(),
+        "config": _config_meta(cfg), "software": software_versions(), "renderer": session.renderer,
     }
     return SCTuple(frame1.rgb, frame2.rgb, lab.mask1, lab.mask2, lab.outcome, meta, seg=(frame1.seg, frame2.seg))
 

@@ -153,7 +153,7 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
             "start_pose": {"base": [round(v, 6) for v in start.base],
                            "joints": {k: round(v, 6) for k, v in start.joints.items()}},
             "second_pose": {"base": [round(v, 6) for v in second.base], **second.info},
-            "diagnostics": lab_diag, "generator_version": GENERATOR_VERSION, "software": software_versions(),
+            "diagnostics": lab_diag, "generator_version": GENERATOR_VERSION, "software": software_versions(), "renderer": session.renderer,
         }
         return SCTuple(f1.rgb, f2.rgb.copy(), m1, m2, outcome, meta)
     raise SamplingError(f"no '{outcome}' procedural tuple after {pcfg.max_attempts} attempts (seed {seed})")

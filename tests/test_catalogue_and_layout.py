@@ -58,3 +58,22 @@ def test_unknown_palette_and_object_set_are_rejected():
 def test_negative_scene_seed_is_rejected():
     with pytest.raises(ConfigError):
         build_layout(SceneConfig("apartment", -1))
+
+
+def test_mesh_proportions_in_the_catalogue_match_the_mesh_files():
+    import numpy as np
+
+    from scod_bench.sim.assets import mesh_info
+
+    for fam in load_catalogue().objects.values():
+        if fam.kind != "mesh":
+            continue
+        info = mesh_info(fam.file, fam.up_axis)
+        ext = np.array(info.hi) - np.array(info.lo)
+        assert np.allclose(ext / ext.max(), fam.proportions, atol=0.01), fam.id
+
+
+def test_object_heights_follow_their_proportions():
+    lay = build_layout(SceneConfig("apartment", 2))
+    for o in lay.objects:
+        assert 0 < o.height <= o.size + 1e-9

@@ -92,3 +92,12 @@ def test_a_tuple_does_not_depend_on_what_the_session_ran_before(default_layout):
         fresh.close()
     assert np.array_equal(first.obs1, again.obs1) and np.array_equal(first.obs2, again.obs2)
     assert np.array_equal(first.mask1, again.mask1) and first.meta == again.meta
+
+
+def test_sampled_start_poses_keep_the_gripper_off_the_floor(session):
+    layout = scripted_home()
+    session.load(layout)
+    for i in range(20):
+        joints = sample_joints(rng_for("clearance", i), StartConfig())
+        session.set_start(StartState(ROBOT_BASE, joints, ()))
+        assert session.lowest_gripper_point() > 0.03

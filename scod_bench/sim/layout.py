@@ -115,6 +115,11 @@ class ObjectSpec:
     support: str  # "floor" or a furniture name
 
     @property
+    def height(self) -> float:
+        """Height (m) when standing as built."""
+        return self.size * self.aspect[2]
+
+    @property
     def radius(self) -> float:
         """Footprint radius (m) used for overlap checks."""
         return 0.5 * self.size * max(self.aspect[0], self.aspect[1])
@@ -309,7 +314,7 @@ def sample_object(rng: np.random.Generator, cat: Catalogue, object_set: str, nam
     if fam.kind == "primitive":
         aspect = _primitive_aspect(rng, fam.shape or "box")
     else:
-        aspect = (1.0, 1.0, 1.0)  # meshes keep their own proportions
+        aspect = fam.proportions or (1.0, 1.0, 1.0)  # meshes keep their own proportions
     color = _random_color(rng) if fam.colors == "random" else (1.0, 1.0, 1.0)
     texture = fam.texture[int(rng.integers(len(fam.texture)))]
     return ObjectSpec(name, fam.id, size, aspect, color, texture, 0.0, 0.0, 0.0, float(rng.uniform(-math.pi, math.pi)), "floor")

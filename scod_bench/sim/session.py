@@ -111,7 +111,7 @@ class SimSession:
 
         from . import env as _env  # noqa: F401  (registers the environment)
 
-        check_renderer()
+        self.renderer = check_renderer()
         try:
             env = gym.make(
                 _env.ENV_ID, layout=layout, obs_mode="rgb+segmentation", control_mode=CONTROL_MODE,
@@ -260,14 +260,11 @@ class SimSession:
                              tuple(float(v) for v in pose.q[0].cpu().numpy()))
         return WorldState(RobotState(joints, base), objects, settle_steps)  # type: ignore[arg-type]
 
-    def renderer_name(self) -> str:
-        try:
-            import sapien
-
-            dev = sapien.render.get_device_summary() if hasattr(sapien.render, "get_device_summary") else ""
-            return str(dev).strip().splitlines()[0] if dev else "unknown"
-        except Exception:  # noqa: BLE001 - informational only
-            return "unknown"
+    def lowest_gripper_point(self) -> float:
+        """Lowest z (m) of the wrist, gripper and finger collision shapes, world frame."""
+        names = ("wrist_roll_link", "gripper_link", "l_gripper_finger_link", "r_gripper_finger_link")
+        links = [link for link in self.robot.get_links() if link.name in names]
+        return float(min(link._objs[0].compute_global_aabb_tight()[0][2] for link in links))
 
     def close(self) -> None:
         self.env.close()

@@ -4,7 +4,8 @@ Pure 2-D geometry on the layout (no simulator import). Three situations:
 
 * ``immovable`` - a wall or furniture face crosses the arm's sweep a small pan
   angle away from the start, so sweeping that way presses the arm against it;
-* ``object`` - open floor, with one or two movable objects moved into the sweep;
+* ``object`` - open floor, with one or two movable objects (at least
+  ``SWEEP_MIN_HEIGHT`` tall) moved into the sweep;
 * ``open`` - no wall, furniture or object within the arm's reach.
 
 The outcome is *not* decided here: the simulator and the labeller decide it.
@@ -25,6 +26,7 @@ from .state import StartState
 SHOULDER_OFFSET = 0.03  # m, shoulder pan axis ahead of the base centre
 BASE_RADIUS = 0.36  # m, footprint radius incl. margin
 REACH = (0.45, 0.66)  # m from the shoulder axis: the part of the arm that sweeps at object height
+SWEEP_MIN_HEIGHT = 0.10  # m, objects moved into the sweep must stand taller than the fingertips
 ARM_HALF_WIDTH = 0.06  # m, half width of the forearm/gripper seen from above
 SITUATIONS = ("immovable", "object", "open")
 
@@ -35,9 +37,9 @@ class StartConfig:
 
     situation_weights: tuple[float, float, float] = (0.36, 0.36, 0.28)
     """Probabilities of immovable / object / open starts."""
-    torso_lift: tuple[float, float] = (0.05, 0.15)
-    head_tilt: tuple[float, float] = (0.85, 0.95)
-    shoulder_lift: tuple[float, float] = (0.64, 0.74)
+    torso_lift: tuple[float, float] = (0.10, 0.16)
+    head_tilt: tuple[float, float] = (0.9, 1.0)
+    shoulder_lift: tuple[float, float] = (0.62, 0.70)
     elbow_flex: tuple[float, float] = (0.25, 0.35)
     wrist_flex: tuple[float, float] = (0.45, 0.55)
     shoulder_pan: tuple[float, float] = (-0.15, 0.15)
@@ -153,7 +155,7 @@ def _open_spot(rng, layout: HomeLayout, clearance: float, objects, exclude=()):
 
 
 def _object(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | None:
-    floor_objs = [o for o in layout.objects if o.support == "floor"]
+    floor_objs = [o for o in layout.objects if o.support == "floor" and o.height >= SWEEP_MIN_HEIGHT]
     if not floor_objs:
         return None
     k = 2 if (rng.uniform() < 0.25 and len(floor_objs) > 1) else 1
