@@ -50,6 +50,7 @@ class FurnitureType:
     up_axis: str = "z"
     yaw_offset: float = 0.0  # rad, rotates the mesh so its depth is along +x
     parts: str | None = None  # primitive recipe name
+    solid_base: bool = True  # reaches the floor: a low arm sweep is blocked by it
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,7 @@ def _furniture(d: dict[str, Any]) -> dict[str, FurnitureType]:
         out[fid] = FurnitureType(
             fid, f["kind"], tuple(_rng(r) for r in f["size_m"]), bool(f["top"]),
             f.get("file"), f.get("up_axis", "z"), float(f.get("yaw_offset", 0.0)), f.get("parts"),
+            bool(f.get("solid_base", True)),
         )
     return out
 

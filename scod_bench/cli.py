@@ -129,7 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scene_args(e)
     e.add_argument("--dofs", nargs="+", default=None,
                    help="DOFs to command (default: shoulder_pan_joint; also base_rotation, other arm/body joints)")
-    e.add_argument("--situation", choices=["immovable", "object", "open"], default=None,
+    e.add_argument("--situation", choices=["immovable", "object", "furniture-object", "open"], default=None,
                    help="force the start situation (default: drawn from the seed)")
     e.set_defaults(func=cmd_experiment)
 

@@ -101,3 +101,28 @@ def test_sampled_start_poses_keep_the_gripper_off_the_floor(session):
         joints = sample_joints(rng_for("clearance", i), StartConfig())
         session.set_start(StartState(ROBOT_BASE, joints, ()))
         assert session.lowest_gripper_point() > 0.03
+
+
+@pytest.mark.parametrize("situation", ["immovable", "object", "furniture-object", "open"])
+def test_sampled_starts_begin_without_contact(session, situation):
+    from scod_bench.sim.start import sample_start
+
+    layout = build_layout(SceneConfig("apartment", 1))
+    session.load(layout)
+    for i in range(3):
+        start = sample_start(rng_for("contact", i), layout, StartConfig(), situation)
+        session.set_start(start)
+        q = session.world_state().robot.joints
+        worst = max(abs(q[k] - v) for k, v in start.joints.items() if "gripper" not in k)
+        assert worst < 0.02, (situation, i, start.info)
+
+
+def test_furniture_object_start_raises_the_arm_just_above_the_top(session):
+    from scod_bench.sim.start import sample_start
+
+    layout = build_layout(SceneConfig("apartment", 1))
+    session.load(layout)
+    start = sample_start(rng_for("top", 0), layout, StartConfig(), "furniture-object")
+    session.set_start(start)
+    clearance = session.lowest_gripper_point() - start.info["top_height"]
+    assert 0.02 < clearance < 0.10

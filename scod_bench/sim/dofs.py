@@ -41,8 +41,10 @@ DOFS["base_rotation"] = DofSpec("base_rotation", 12, 3.14 * CONTROL_DT, "root_z_
 
 DEFAULT_DOFS = ("shoulder_pan_joint",)
 
-LEAD = 0.1
-"""Max distance (rad or m) a joint target may run ahead of the measured position."""
+LAG_ALLOWANCE = 0.02
+"""Lead (rad or m) of a commanded joint's target over its measured position that is kept
+from one command to the next; larger leads (a blocked joint) are dropped. The arm's PD lag
+is about 0.02 x speed (rad/s), i.e. <= 0.014 rad at the largest command (0.07 rad / 0.1 s)."""
 
 HELD_DOFS: dict[str, DofSpec] = {n: d for n, d in DOFS.items() if n != "base_rotation"}
 """Joints held at their start position whenever they are not commanded."""

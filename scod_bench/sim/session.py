@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError, RendererUnavailable
-from .dofs import ACTION_DIM, CONTROL_MODE, DOFS, GRIPPER_INDEX, HELD_DOFS, LEAD, DofSpec, gripper_action
+from .dofs import ACTION_DIM, CONTROL_MODE, DOFS, GRIPPER_INDEX, HELD_DOFS, LAG_ALLOWANCE, DofSpec, gripper_action
 from .layout import HomeLayout
 from .state import Frame, RobotState, StartState, WorldState
 
@@ -195,10 +195,11 @@ class SimSession:
     def action(self, dofs: tuple[DofSpec, ...] = (), deltas: np.ndarray | None = None) -> np.ndarray:
         """The 13-float action for one control step.
 
-        A commanded joint DOF moves its target by its delta, but the target may lead the
-        measured position by at most ``LEAD`` (rad or m): in free space the robot tracks the
-        running sum of commands exactly (so orders commute), while a blocked joint cannot
-        wind its target up into the obstacle (so orders do not). Every other arm, head and
+        A commanded joint DOF moves its target by its delta, after the target's lead over
+        the measured position is clipped to ``LAG_ALLOWANCE`` (rad or m): in free space the
+        lead never exceeds the PD tracking lag, so the joint tracks the running sum of the
+        commands exactly and the two orders commute; a blocked joint cannot wind its target
+        up into the obstacle, so the order of commands matters. Every other arm, head and
         torso joint is held at its start position. ``base_rotation`` is a yaw-rate command
         (0.1 s); the gripper holds its start opening.
         """
@@ -210,8 +211,9 @@ class SimSession:
             if name not in self._targets:
                 continue
             qi = float(q[self._joint_index[name]])
-            target = self._targets[name] + float(moves.get(name, 0.0))
-            target = min(max(target, qi - LEAD), qi + LEAD)
+            target = self._targets[name]
+            if name in moves:  # commanded: drop any backlog beyond the tracking-lag allowance
+                target = min(max(target, qi - LAG_ALLOWANCE), qi + LAG_ALLOWANCE) + float(moves[name])
             self._targets[name] = target
             a[spec.index] = float(np.clip((target - qi) / spec.per_unit, -1.0, 1.0))
         if "base_rotation" in moves:

@@ -6,6 +6,8 @@ Pure 2-D geometry on the layout (no simulator import). Three situations:
   angle away from the start, so sweeping that way presses the arm against it;
 * ``object`` - open floor, with one or two movable objects (at least
   ``SWEEP_MIN_HEIGHT`` tall) moved into the sweep;
+* ``furniture-object`` - the arm raised over a table, counter or cabinet top,
+  with one or two objects on the top moved into its sweep;
 * ``open`` - no wall, furniture or object within the arm's reach.
 
 The outcome is *not* decided here: the simulator and the labeller decide it.
@@ -19,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..catalogue import load_catalogue
 from ..errors import SamplingError
 from .layout import HomeLayout, ObjectSpec, Rect
 from .state import StartState
@@ -27,23 +30,35 @@ SHOULDER_OFFSET = 0.03  # m, shoulder pan axis ahead of the base centre
 BASE_RADIUS = 0.36  # m, footprint radius incl. margin
 REACH = (0.45, 0.66)  # m from the shoulder axis: the part of the arm that sweeps at object height
 SWEEP_MIN_HEIGHT = 0.10  # m, objects moved into the sweep must stand taller than the fingertips
-ARM_HALF_WIDTH = 0.06  # m, half width of the forearm/gripper seen from above
-SITUATIONS = ("immovable", "object", "open")
+ARM_HALF_WIDTH = 0.07  # m, half width of the wrist and gripper seen from above (measured)
+CONTACT_OFFSET = 0.025  # m, centre-line distance to a face at first contact, oblique approach (fitted)
+FINGERTIP_REACH = (0.629, 0.647, 0.667)  # m, shoulder axis to the farthest gripper point, lowered pose: min, median, max (measured)
+SITUATIONS = ("immovable", "object", "furniture-object", "open")
+TOP_REACH = (0.74, 0.90)  # m from the shoulder axis: the gripper's sweep in the raised pose
+TOP_TIP_Z0 = 0.604  # m, fingertip height of the raised pose at zero torso lift (measured)
+TORSO_RANGE = (0.02, 0.38)  # m, usable torso lift
 
 
 @dataclass(frozen=True)
 class StartConfig:
     """Distribution of start states. Joint ranges are [min, max] (rad or m)."""
 
-    situation_weights: tuple[float, float, float] = (0.36, 0.36, 0.28)
-    """Probabilities of immovable / object / open starts."""
+    situation_weights: tuple[float, float, float, float] = (0.32, 0.28, 0.14, 0.26)
+    """Probabilities of immovable / object / furniture-object / open starts."""
     torso_lift: tuple[float, float] = (0.10, 0.16)
     head_tilt: tuple[float, float] = (0.9, 1.0)
-    shoulder_lift: tuple[float, float] = (0.62, 0.70)
-    elbow_flex: tuple[float, float] = (0.25, 0.35)
-    wrist_flex: tuple[float, float] = (0.45, 0.55)
+    shoulder_lift: tuple[float, float] = (0.64, 0.68)
+    elbow_flex: tuple[float, float] = (0.28, 0.32)
+    wrist_flex: tuple[float, float] = (0.48, 0.52)
     shoulder_pan: tuple[float, float] = (-0.15, 0.15)
-    hit_angle: tuple[float, float] = (0.0, 0.14)
+    top_shoulder_lift: tuple[float, float] = (-0.63, -0.57)
+    """Raised pose (furniture tops): shoulder lift, elbow, wrist, head tilt ranges."""
+    top_elbow_flex: tuple[float, float] = (0.77, 0.83)
+    top_wrist_flex: tuple[float, float] = (0.97, 1.03)
+    top_head_tilt: tuple[float, float] = (0.62, 0.72)
+    top_clearance: tuple[float, float] = (0.04, 0.07)
+    """Fingertip height above the furniture top (m); the torso lift is set to reach it."""
+    hit_angle: tuple[float, float] = (0.0, 0.10)
     """|pan angle| from the start at which the arm meets the obstacle or object."""
     open_clearance: float = 0.95
     """Radius around the shoulder kept free of everything in ``open`` starts."""
@@ -73,6 +88,21 @@ def sample_joints(rng: np.random.Generator, cfg: StartConfig) -> dict[str, float
         "wrist_roll_joint": 0.0,
         "l_gripper_finger_joint": 0.0,
         "r_gripper_finger_joint": 0.0,
+    }
+
+
+def raised_joints(rng: np.random.Generator, cfg: StartConfig, top_height: float, pan: float) -> dict[str, float] | None:
+    """Arm raised over a top at ``top_height`` (m); None if the torso cannot reach it."""
+    clearance = _u(rng, cfg.top_clearance)
+    torso = top_height + clearance - TOP_TIP_Z0
+    if not (TORSO_RANGE[0] <= torso <= TORSO_RANGE[1]):
+        return None
+    return {
+        "torso_lift_joint": torso, "head_pan_joint": 0.0, "head_tilt_joint": _u(rng, cfg.top_head_tilt),
+        "shoulder_pan_joint": pan, "shoulder_lift_joint": _u(rng, cfg.top_shoulder_lift),
+        "upperarm_roll_joint": 0.0, "elbow_flex_joint": _u(rng, cfg.top_elbow_flex), "forearm_roll_joint": 0.0,
+        "wrist_flex_joint": _u(rng, cfg.top_wrist_flex), "wrist_roll_joint": 0.0,
+        "l_gripper_finger_joint": 0.0, "r_gripper_finger_joint": 0.0,
     }
 
 
@@ -108,14 +138,16 @@ def _immovable(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState 
     for w in layout.walls:
         faces += [(w.name, m, n, h) for m, n, h in w.rect.faces()]
     for f in layout.furniture:
-        faces += [(f.name, m, n, h) for m, n, h in f.rect.faces()[:1] + f.rect.faces()[2:]]
+        if _furniture_type(f.type_id).solid_base:
+            faces += [(f.name, m, n, h) for m, n, h in f.rect.faces()[:1] + f.rect.faces()[2:]]
     name, mid, normal, half = faces[int(rng.integers(len(faces)))]
     if half < 0.25:
         return None
     tangent = np.array([-normal[1], normal[0]])
-    q = mid + tangent * rng.uniform(-half + 0.2, half - 0.2)
+    face_point = mid + tangent * rng.uniform(-half + 0.2, half - 0.2)
+    q = face_point + normal * CONTACT_OFFSET  # the arm's centre line meets this plane at theta_h
     d_s = rng.uniform(0.38, 0.48)
-    r_h = rng.uniform(max(REACH[0], d_s + 0.05), REACH[1])
+    r_h = rng.uniform(FINGERTIP_REACH[0] + 0.005, FINGERTIP_REACH[1])  # the gripper's far end meets the face
     beta = math.acos(d_s / r_h)
     theta_h = _u(rng, cfg.hit_angle) * (1 if rng.uniform() < 0.5 else -1)
     best = None
@@ -128,8 +160,9 @@ def _immovable(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState 
         if best is None or gap > best[0]:
             best = (gap, shoulder, arm_dir)
     gap, shoulder, arm_dir = best  # type: ignore[misc]
-    if gap < 0.01:
-        return None
+    line = [shoulder + t * _unit(arm_dir) for t in np.linspace(0.3, FINGERTIP_REACH[2], 10)]
+    if min(float(np.dot(p - face_point, normal)) for p in line) < CONTACT_OFFSET + 0.01:
+        return None  # the arm (fingertips included) must start clear of the face
     base = _base_from_arm(shoulder, arm_dir, joints["shoulder_pan_joint"])
     obstacles = layout.obstacles()
     if not _base_ok(layout, base[0], base[1], obstacles, layout.objects, 0.02):
@@ -183,6 +216,79 @@ def _object(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | N
     return StartState(base, joints, objects, "object", info)
 
 
+def _furniture_object(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | None:
+    tops = [f for f in layout.furniture if f.height + 0.04 - TOP_TIP_Z0 <= TORSO_RANGE[1]
+            and _furniture_type(f.type_id).top]
+    if not tops:
+        return None
+    piece = tops[int(rng.integers(len(tops)))]
+    faces = piece.rect.faces()
+    mid, normal, half = [faces[0], faces[2], faces[3]][int(rng.integers(3))]  # not the back
+    if half < 0.3:
+        return None
+    tangent = np.array([-normal[1], normal[0]])
+    q = mid + tangent * rng.uniform(-half + 0.25, half - 0.25)
+    d_sf = rng.uniform(0.42, 0.52)  # shoulder to face
+    shoulder = q + normal * d_sf
+    arm_dir = math.atan2(-normal[1], -normal[0])
+    raised = raised_joints(rng, cfg, piece.height, joints["shoulder_pan_joint"])
+    if raised is None:
+        return None
+    candidates = [o for o in layout.objects if o.support == piece.name]
+    candidates += [o for o in layout.objects if o.support == "floor" and o.height >= SWEEP_MIN_HEIGHT]
+    if not candidates:
+        return None
+    k = 2 if (rng.uniform() < 0.25 and len(candidates) > 1) else 1
+    chosen = [candidates[i] for i in rng.choice(len(candidates), size=k, replace=False)]
+    moved = {}
+    sides = [1, -1] if rng.uniform() < 0.5 else [-1, 1]
+    for obj, side in zip(chosen, sides):
+        r_o = rng.uniform(*TOP_REACH)
+        theta = side * (_u(rng, cfg.hit_angle) + obj.radius / r_o + ARM_HALF_WIDTH / r_o)
+        p = shoulder + r_o * _unit(arm_dir + theta)
+        if piece.rect.distance_to(*p) > 0 or _inset(piece.rect, p) < obj.radius + 0.03:
+            return None
+        moved[obj.name] = obj.moved_to(float(p[0]), float(p[1]), piece.height, float(rng.uniform(-math.pi, math.pi)), piece.name)
+    placed = list(moved.values())
+    if len(placed) == 2 and math.hypot(placed[0].x - placed[1].x, placed[0].y - placed[1].y) < placed[0].radius + placed[1].radius + 0.05:
+        return None
+    objects = tuple(moved.get(o.name, o) for o in layout.objects)
+    if not _raised_arm_clear(layout, piece.rect, shoulder, arm_dir, [o for o in objects if o.support == piece.name and o.name not in moved]):
+        return None
+    base = _base_from_arm(shoulder, arm_dir, raised["shoulder_pan_joint"])
+    others = [o for o in objects if o.name not in moved]
+    if not _base_ok(layout, base[0], base[1], layout.obstacles(), others, 0.02):
+        return None
+    info = {"furniture": piece.name, "objects_in_sweep": sorted(moved), "top_height": round(piece.height, 4)}
+    return StartState(base, raised, objects, "furniture-object", info)
+
+
+def _raised_arm_clear(layout: HomeLayout, top: Rect, shoulder: np.ndarray, arm_dir: float, on_top) -> bool:
+    """The raised arm's start line (to the fingertips) stays over ``top`` and touches nothing."""
+    others = [r for r in layout.obstacles() if r is not top]
+    for t in np.linspace(0.3, TOP_REACH[1] + 0.12, 10):
+        p = shoulder + t * _unit(arm_dir)
+        if any(o.distance_to(*p) < 0.08 for o in others):
+            return False
+        if t >= TOP_REACH[0] - 0.1 and _inset(top, p) < 0.04:
+            return False
+        if any(math.hypot(p[0] - o.x, p[1] - o.y) < o.radius + 0.08 for o in on_top):
+            return False
+    return True
+
+
+def _inset(rect: Rect, p: np.ndarray) -> float:
+    """Distance (m) from a point inside ``rect`` to its nearest edge."""
+    c, s = math.cos(rect.yaw), math.sin(rect.yaw)
+    dx, dy = p[0] - rect.cx, p[1] - rect.cy
+    lx, ly = c * dx + s * dy, -s * dx + c * dy
+    return min(rect.hx - abs(lx), rect.hy - abs(ly))
+
+
+def _furniture_type(type_id: str):
+    return load_catalogue().furniture_type(type_id)
+
+
 def _open(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | None:
     spot = _open_spot(rng, layout, cfg.open_clearance, layout.objects)
     if spot is None:
@@ -194,22 +300,30 @@ def _open(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | Non
     return StartState(base, joints, layout.objects, "open", {})
 
 
-_SAMPLERS = {"immovable": _immovable, "object": _object, "open": _open}
+_SAMPLERS = {"immovable": _immovable, "object": _object, "furniture-object": _furniture_object, "open": _open}
 
 
 def sample_start(rng: np.random.Generator, layout: HomeLayout, cfg: StartConfig = StartConfig(),
                  situation: str | None = None) -> StartState:
-    """A start state; ``situation`` forces one of SITUATIONS, else it is drawn from the weights."""
-    if situation is None:
-        w = np.asarray(cfg.situation_weights, float)
-        situation = SITUATIONS[int(rng.choice(len(SITUATIONS), p=w / w.sum()))]
-    if situation not in _SAMPLERS:
+    """A start state; ``situation`` forces one of SITUATIONS, else it is drawn from the weights
+    (a drawn situation that has no feasible start in this scene is replaced by another)."""
+    if situation is not None and situation not in _SAMPLERS:
         raise SamplingError(f"unknown situation '{situation}'; choose from {SITUATIONS}")
-    for _ in range(cfg.max_attempts):
-        joints = sample_joints(rng, cfg)
-        start = _SAMPLERS[situation](rng, layout, cfg, joints)
-        if start is not None:
-            return start
+    forced = situation is not None
+    weights = np.asarray(cfg.situation_weights, float)
+    for _ in range(len(SITUATIONS)):
+        if not forced:
+            situation = SITUATIONS[int(rng.choice(len(SITUATIONS), p=weights / weights.sum()))]
+        for _ in range(cfg.max_attempts):
+            joints = sample_joints(rng, cfg)
+            start = _SAMPLERS[situation](rng, layout, cfg, joints)
+            if start is not None:
+                return start
+        if forced:
+            break
+        weights[SITUATIONS.index(situation)] = 0.0  # infeasible in this scene: draw another
+        if weights.sum() == 0:
+            break
     raise SamplingError(
         f"no '{situation}' start found in {cfg.max_attempts} attempts in scene "
         f"{layout.config.family}/{layout.config.scene_seed}; try another scene seed"
