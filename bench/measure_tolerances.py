@@ -36,8 +36,8 @@ def main() -> None:
             reasons[r.split("(")[0].split(" 0.")[0].strip()] += 1
     for key, vals in sorted(rows.items()):
         a = np.array(vals)
-        q = lambda c: np.round(np.quantile(a[:, c], [0, 0.5, 0.9, 1.0]), 5).tolist()
-        print(f"{key}: n={len(a)} joint_diff q0/50/90/100={q(0)} changed_frac={q(1)} min_mask_px={q(2)}")
+        q = [np.round(np.quantile(a[:, c], [0, 0.5, 0.9, 1.0]), 5).tolist() for c in range(3)]
+        print(f"{key}: n={len(a)} joint_diff q0/50/90/100={q[0]} changed_frac={q[1]} min_mask_px={q[2]}")
     print("outcomes (situation, outcome, ambiguous):", dict(outcomes))
     print("ambiguity reasons:", dict(reasons))
 

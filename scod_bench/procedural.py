@@ -22,7 +22,7 @@ from .label import changed_fraction, label_outcome
 from .seeding import rng_for
 from .sim.layout import HomeLayout, ObjectSpec
 from .sim.session import SimSession
-from .sim.start import REACH, _base_ok, sample_start
+from .sim.start import REACH, base_pose_free, sample_start
 from .sim.state import StartState
 from .tuples import OUTCOMES, SCTuple
 from .versions import software_versions
@@ -83,7 +83,7 @@ def _moved_robot(rng, layout: HomeLayout, start: StartState, pcfg: ProceduralCon
         else:  # swing the arm
             pan = joints["shoulder_pan_joint"] + rng.choice([-1, 1]) * rng.uniform(*pcfg.arm_pan)
             joints["shoulder_pan_joint"] = float(np.clip(pan, -1.5, 1.5))
-        if _base_ok(layout, x, y, layout.obstacles(), start.objects, 0.02):
+        if base_pose_free(layout, x, y, layout.obstacles(), start.objects, 0.02):
             return replace(start, base=(x, y, yaw), joints=joints, info={"robot_change": ["drive", "turn", "arm"][mode]})
     raise SamplingError("could not move the robot to a free pose; try another seed")
 

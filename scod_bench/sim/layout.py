@@ -343,7 +343,7 @@ def _floor_spot_free(x, y, radius, obstacles: list[Rect], objects: list[ObjectSp
 
 def _place_objects(rng, cat, cfg: SceneConfig, fam: SceneFamily, rooms, furniture, obstacles, doors):
     objects: list[ObjectSpec] = []
-    for ri, (x0, y0, x1, y1) in enumerate(rooms):
+    for x0, y0, x1, y1 in rooms:
         for _ in range(_i(rng, fam.floor_objects_per_room)):
             obj = sample_object(rng, cat, cfg.object_set, f"object-{len(objects)}")
             for _ in range(30):

@@ -1,6 +1,6 @@
 """Sampling Fetch start states in a home so that all three SC outcomes occur.
 
-Pure 2-D geometry on the layout (no simulator import). Three situations:
+Pure 2-D geometry on the layout (no simulator import). Four situations:
 
 * ``immovable`` - a wall or furniture face crosses the arm's sweep a small pan
   angle away from the start, so sweeping that way presses the arm against it;
@@ -23,7 +23,7 @@ import numpy as np
 
 from ..catalogue import load_catalogue
 from ..errors import SamplingError
-from .layout import HomeLayout, ObjectSpec, Rect
+from .layout import HomeLayout, Rect
 from .state import StartState
 
 SHOULDER_OFFSET = 0.03  # m, shoulder pan axis ahead of the base centre
@@ -106,7 +106,7 @@ def raised_joints(rng: np.random.Generator, cfg: StartConfig, top_height: float,
     }
 
 
-def _base_ok(layout: HomeLayout, x: float, y: float, obstacles: list[Rect], objects, margin: float = 0.0) -> bool:
+def base_pose_free(layout: HomeLayout, x: float, y: float, obstacles: list[Rect], objects, margin: float = 0.0) -> bool:
     if layout.room_of(x, y) is None:
         return False
     if any(o.distance_to(x, y) < BASE_RADIUS + margin for o in obstacles):
@@ -165,7 +165,7 @@ def _immovable(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState 
         return None  # the arm (fingertips included) must start clear of the face
     base = _base_from_arm(shoulder, arm_dir, joints["shoulder_pan_joint"])
     obstacles = layout.obstacles()
-    if not _base_ok(layout, base[0], base[1], obstacles, layout.objects, 0.02):
+    if not base_pose_free(layout, base[0], base[1], obstacles, layout.objects, 0.02):
         return None
     if not _sweep_clear(shoulder, arm_dir, obstacles, layout.objects, reach=r_h - 0.2):
         return None
@@ -207,7 +207,7 @@ def _object(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | N
         moved[obj.name] = obj.moved_to(float(p[0]), float(p[1]), 0.0, float(rng.uniform(-math.pi, math.pi)), "floor")
     objects = tuple(moved.get(o.name, o) for o in layout.objects)
     base = _base_from_arm(shoulder, arm_dir, joints["shoulder_pan_joint"])
-    if not _base_ok(layout, base[0], base[1], layout.obstacles(), [o for o in objects if o.name not in names], 0.02):
+    if not base_pose_free(layout, base[0], base[1], layout.obstacles(), [o for o in objects if o.name not in names], 0.02):
         return None
     placed = list(moved.values())
     if len(placed) == 2 and math.hypot(placed[0].x - placed[1].x, placed[0].y - placed[1].y) < placed[0].radius + placed[1].radius + 0.05:
@@ -257,7 +257,7 @@ def _furniture_object(rng, layout: HomeLayout, cfg: StartConfig, joints) -> Star
         return None
     base = _base_from_arm(shoulder, arm_dir, raised["shoulder_pan_joint"])
     others = [o for o in objects if o.name not in moved]
-    if not _base_ok(layout, base[0], base[1], layout.obstacles(), others, 0.02):
+    if not base_pose_free(layout, base[0], base[1], layout.obstacles(), others, 0.02):
         return None
     info = {"furniture": piece.name, "objects_in_sweep": sorted(moved), "top_height": round(piece.height, 4)}
     return StartState(base, raised, objects, "furniture-object", info)
@@ -295,7 +295,7 @@ def _open(rng, layout: HomeLayout, cfg: StartConfig, joints) -> StartState | Non
         return None
     shoulder, arm_dir = spot
     base = _base_from_arm(shoulder, arm_dir, joints["shoulder_pan_joint"])
-    if not _base_ok(layout, base[0], base[1], layout.obstacles(), layout.objects, 0.02):
+    if not base_pose_free(layout, base[0], base[1], layout.obstacles(), layout.objects, 0.02):
         return None
     return StartState(base, joints, layout.objects, "open", {})
 

@@ -1,0 +1,16 @@
+"""Everything downstream of the simulator imports without SAPIEN (core install)."""
+
+import subprocess
+import sys
+
+PURE_MODULES = ["scod_bench.catalogue", "scod_bench.sim.layout", "scod_bench.sim.start", "scod_bench.sim.state",
+                "scod_bench.label", "scod_bench.tuple_io", "scod_bench.tuples", "scod_bench.seeding", "scod_bench.cli"]
+
+
+def test_pure_modules_do_not_import_the_simulator():
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in PURE_MODULES)
+            + "bad = [m for m in ('sapien', 'mani_skill', 'torch', 'gymnasium') if m in sys.modules]\n"
+            + "print(','.join(bad))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == ""
