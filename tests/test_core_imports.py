@@ -14,3 +14,9 @@ def test_pure_modules_do_not_import_the_simulator():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == ""
+
+
+def test_core_dependencies_import_together():
+    code = "import datasets, pyarrow, pycocotools.mask, cv2, numpy; print(datasets.__version__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
