@@ -98,6 +98,34 @@ def _summary(tup, out: Path) -> None:
           f"max_joint_diff={d.get('max_joint_diff')}")
 
 
+def _parse_shard(text: str) -> tuple[int, int]:
+    try:
+        i, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise ScodError(f"--shard must look like I/N (e.g. 0/4), got '{text}'") from None
+    if not (n >= 1 and 0 <= i < n):
+        raise ScodError(f"--shard {text}: need N >= 1 and 0 <= I < N")
+    return i, n
+
+
+def cmd_generate(args) -> int:
+    from .generate import GenerateRequest, generate_split
+    from .splits import load_spec
+
+    spec = load_spec(args.split, args.version)
+    n = spec.size(args.size)
+    size_name = args.size if not str(args.size).isdigit() else "custom"
+    req = GenerateRequest(spec, size_name, n, args.out, workers=args.workers, shard=_parse_shard(args.shard),
+                          shard_size=args.shard_size)
+    result = generate_split(req, progress=not args.quiet)
+    if result["complete"]:
+        print(f"{args.out}: {n} tuples of {spec.dataset_id} in {req.n_shards} shard(s); manifest.json and README.md written")
+    else:
+        print(f"{args.out}: this run's shards are done; {len(result['missing'])} shard(s) of other --shard "
+              "runs are missing, so no manifest yet (run the same command for them)")
+    return 0
+
+
 def cmd_demo(args) -> int:
     """One unambiguous SC-experiment of each outcome, as PNG + JSON."""
     from .demo import run_demo
@@ -138,6 +166,20 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--outcome", choices=["identical", "different", "moved"], default=None,
                    help="force the tuple kind (default: drawn from the seed)")
     g.set_defaults(func=cmd_procedural)
+
+    gen = sub.add_parser("generate", help="generate a versioned split (Parquet shards + manifest + card)",
+                         description="Generate split NAME of a dataset version from its spec in splits/<version>/. "
+                                     "Deterministic (tuple i depends only on version, split and i), sharded "
+                                     "and resumable: run the same command again after a kill.")
+    gen.add_argument("--split", required=True, help="split name, e.g. train, val, test-id, test-gen")
+    gen.add_argument("--version", default="v1", help="dataset version (default: v1)")
+    gen.add_argument("--size", default="mini", help="mini, full or a number of tuples (default: mini)")
+    gen.add_argument("--out", type=Path, required=True, help="split directory (created; resumed if present)")
+    gen.add_argument("--workers", type=int, default=1, help="worker processes, one simulator each (default: 1)")
+    gen.add_argument("--shard", default="0/1", help="I/N: make only shards j with j %% N == I (default: 0/1)")
+    gen.add_argument("--shard-size", type=int, default=None, help="rows per Parquet shard (default: the spec's)")
+    gen.add_argument("--quiet", action="store_true", help="no progress bar")
+    gen.set_defaults(func=cmd_generate)
 
     d = sub.add_parser("demo", help="the embedded default: one SC-experiment of each outcome")
     d.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory (default: out/demo)")

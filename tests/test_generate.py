@@ -1,0 +1,96 @@
+"""Split generation: real SAPIEN tuples into real Parquet through `datasets`."""
+
+import json
+import shutil
+
+import datasets
+import pytest
+
+from scod_bench.dataset_writer import sha256_of
+from scod_bench.errors import ScodError
+from scod_bench.generate import GenerateRequest, generate_split
+from scod_bench.splits import load_spec, target_outcome
+
+N, SHARD = 4, 2
+
+
+def _req(out, **kw):
+    return GenerateRequest(load_spec("test-id"), "custom", N, out, shard_size=SHARD, **kw)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "test-id"
+    generate_split(_req(out), progress=False)
+    return out
+
+
+def _shard_bytes(out):
+    return {p.name: p.read_bytes() for p in sorted((out / "data").glob("*.parquet"))}
+
+
+def test_split_loads_with_datasets_from_the_directory_and_as_parquet(reference):
+    ds = datasets.load_dataset(str(reference), split="test_id")
+    assert len(ds) == N and ds.features["outcome"].names == ["identical", "different", "moved"]
+    row = ds[0]
+    assert row["id"] == "v1/test-id/000000" and row["obs1"].size == (128, 128) and row["mask1"].mode == "1"
+    pq = datasets.load_dataset("parquet", data_files=str(reference / "data" / "*.parquet"), split="train")
+    assert len(pq) == N
+
+
+def test_tuples_have_their_target_outcome_and_are_unambiguous(reference):
+    ds = datasets.load_dataset(str(reference), split="test_id")
+    spec = load_spec("test-id")
+    names = ds.features["outcome"].names
+    assert [names[o] for o in ds["outcome"]] == [target_outcome(spec, i) for i in range(N)]
+    assert not any(ds["ambiguous"])
+
+
+def test_manifest_lists_every_file_with_its_hash_rows_and_counts(reference):
+    m = json.loads((reference / "manifest.json").read_text())
+    assert m["split"] == "test-id" and m["version"] == "v1" and m["size"] == N
+    for f in m["files"]:
+        path = reference / f["path"]
+        assert f["sha256"] == sha256_of(path) and f["bytes"] == path.stat().st_size and f["num_rows"] == SHARD
+    assert sum(m["outcome_counts"].values()) == N
+    assert "llvmpipe" in m["renderer"]["device"] and m["software"]["sapien"]
+
+
+def test_sharded_runs_give_the_same_files_as_one_run(reference, tmp_path):
+    out = tmp_path / "sharded"
+    first = generate_split(_req(out, shard=(1, 2)), progress=False)
+    assert not first["complete"] and not (out / "manifest.json").exists()
+    assert generate_split(_req(out, shard=(0, 2)), progress=False)["complete"]
+    assert _shard_bytes(out) == _shard_bytes(reference)
+
+
+def test_rerun_after_a_kill_regenerates_only_missing_shards_byte_identically(reference, tmp_path):
+    out = tmp_path / "resumed"
+    shutil.copytree(reference, out)
+    victim = sorted((out / "data").glob("*.parquet"))[1]
+    victim.unlink()
+    (out / "data" / f".{victim.name}.999.tmp").write_bytes(b"partial")  # a killed writer's leftover
+    keep = sorted((out / "data").glob("*.parquet"))[0].stat().st_mtime_ns
+    generate_split(_req(out), progress=False)
+    assert _shard_bytes(out) == _shard_bytes(reference)
+    assert sorted((out / "data").glob("*.parquet"))[0].stat().st_mtime_ns == keep
+
+
+def test_a_directory_with_another_shard_layout_is_refused(reference, tmp_path):
+    out = tmp_path / "other"
+    shutil.copytree(reference, out)
+    with pytest.raises(ScodError, match="another size"):
+        generate_split(GenerateRequest(load_spec("test-id"), "custom", 5, out, shard_size=SHARD), progress=False)
+
+
+def test_cli_with_two_workers_writes_the_same_files(reference, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "cli"
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "generate", "--split", "test-id", "--size", str(N),
+                        "--shard-size", str(SHARD), "--workers", "2", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "tuple" in r.stderr  # the progress bar
+    assert _shard_bytes(out) == _shard_bytes(reference)

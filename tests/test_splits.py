@@ -1,0 +1,52 @@
+"""Split specs: every v1 split loads; the per-index plan is pure and stratified."""
+
+import collections
+
+import pytest
+
+from scod_bench.errors import ConfigError
+from scod_bench.splits import list_splits, load_spec, plan_tuple, target_outcome
+
+V1 = ["train", "val", "test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov"]
+
+
+def test_all_v1_splits_exist_and_load():
+    assert sorted(list_splits("v1")) == sorted(V1)
+    for name in V1:
+        spec = load_spec(name)
+        assert spec.sizes["mini"] < spec.sizes["full"]
+
+
+def test_generalization_splits_change_exactly_their_factor():
+    base = load_spec("test-id")
+    scene, obj, fov = load_spec("test-gen-scene"), load_spec("test-gen-object"), load_spec("test-gen-fov")
+    assert set(scene.scene_families).isdisjoint(base.scene_families) and scene.object_set == base.object_set
+    assert obj.object_set != base.object_set and obj.scene_families == base.scene_families
+    assert fov.fov_deg == 90 and fov.object_set == base.object_set and fov.scene_families == base.scene_families
+
+
+def test_test_id_layouts_are_held_out_from_training_layouts():
+    train, test = load_spec("train"), load_spec("test-id")
+    assert train.layout_seeds[1] <= test.layout_seeds[0]
+
+
+def test_targets_are_balanced_in_every_prefix():
+    spec = load_spec("test-id")
+    counts = collections.Counter()
+    for i in range(300):
+        counts[target_outcome(spec, i)] += 1
+        assert max(counts.values()) - min(counts.get(o, 0) for o in ("identical", "different", "moved")) <= 1
+
+
+def test_plan_depends_only_on_the_index():
+    spec = load_spec("val")
+    assert plan_tuple(spec, 17) == plan_tuple(spec, 17)
+    assert plan_tuple(spec, 17).tuple_id == "v1/val/000017"
+    assert plan_tuple(spec, 0).scene_seed == plan_tuple(spec, spec.tuples_per_scene - 1).scene_seed
+
+
+def test_unknown_split_and_bad_size_name_the_choices():
+    with pytest.raises(ConfigError, match="known: .*test-id"):
+        load_spec("test-unicorn")
+    with pytest.raises(ConfigError, match="mini"):
+        load_spec("val").size("huge")
