@@ -49,6 +49,7 @@ def generate_tuple(session, spec: SplitSpec, plan: TuplePlan) -> SCTuple:
 
     scene = SceneConfig(plan.family, plan.scene_seed, spec.palettes, spec.object_set)
     layout = build_layout(scene)
+    session.load(layout, fresh=True)  # no physics history: tuple i depends on (version, split, i) only
     cfg = ExperimentConfig(scene=scene, camera=CameraConfig(spec.fov_deg, spec.resolution),
                            actions=ActionConfig(dofs=spec.dofs))
     for attempt in range(spec.max_attempts):

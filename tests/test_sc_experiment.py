@@ -76,7 +76,8 @@ def test_base_rotation_dof_runs_an_experiment(session, default_layout):
     assert t.meta["diagnostics"]["base_yaw_diff"] < 0.02
 
 
-def test_a_tuple_does_not_depend_on_what_the_session_ran_before(default_layout):
+def test_after_a_fresh_load_a_tuple_does_not_depend_on_what_the_session_ran_before(default_layout):
+    """PhysX keeps contact caches across set_state_dict, so generators rebuild the scene per tuple."""
     from scod_bench.procedural import run_procedural_tuple
     from scod_bench.sim.session import SimSession
 
@@ -86,7 +87,7 @@ def test_a_tuple_does_not_depend_on_what_the_session_ran_before(default_layout):
         for seed in range(3):
             run_sc_experiment(fresh, default_layout, seed)
         run_procedural_tuple(fresh, default_layout, 1)
-        fresh.load(build_layout(SceneConfig("apartment", 1)))  # rebuild away and back
+        fresh.load(default_layout, fresh=True)
         again = run_sc_experiment(fresh, default_layout, 11)
     finally:
         fresh.close()

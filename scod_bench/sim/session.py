@@ -133,9 +133,11 @@ class SimSession:
     def robot(self):
         return self.env.agent.robot
 
-    def load(self, layout: HomeLayout) -> None:
-        """Make ``layout`` the current scene (rebuilds the scene only if the layout differs)."""
-        if layout == self.layout:
+    def load(self, layout: HomeLayout, fresh: bool = False) -> None:
+        """Make ``layout`` the current scene. Rebuilds it if the layout differs or ``fresh``:
+        PhysX keeps contact caches across ``set_state_dict``, so results depend on what ran
+        before in the same scene; a rebuilt scene has no history."""
+        if layout == self.layout and not fresh:
             return
         self.env.reset(options={"reconfigure": True, "layout": layout})
         self.layout = layout
