@@ -118,7 +118,9 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
     """One labelled SC-experiment in ``layout`` (already loaded or loaded here) from ``seed``.
 
     ``start`` and ``sequence`` = (actions (L, D) rad, permutation (L,)) override the sampled
-    ones (scripted experiments); both are recorded in the metadata either way.
+    ones (scripted experiments); both are recorded in the metadata either way. PhysX keeps
+    contact caches across state restores, so the result is a pure function of the seed only
+    in a freshly built scene: call ``session.load(layout, fresh=True)`` first (``generate`` does).
     """
     session.load(layout)
     rng = rng_for("sc-experiment", seed)

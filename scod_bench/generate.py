@@ -71,10 +71,10 @@ def generate_tuple(session, spec: SplitSpec, plan: TuplePlan) -> SCTuple:
 # --- workers -------------------------------------------------------------------------
 
 _SESSION = None
-_TICKS = None
 
 
 def _session_for(spec: SplitSpec):
+    """The process's simulator session (one per worker, reused for every tuple)."""
     global _SESSION
     if _SESSION is None:
         from .sim.layout import SceneConfig, build_layout
@@ -86,31 +86,15 @@ def _session_for(spec: SplitSpec):
     return _SESSION
 
 
-def _init_worker(ticks) -> None:
-    global _TICKS
-    _TICKS = ticks
+def make_row(spec: SplitSpec, index: int) -> dict:
+    """Row ``index`` of ``spec`` as written to Parquet (PNG bytes included)."""
+    from .dataset_writer import row_from_tuple
+
+    return row_from_tuple(generate_tuple(_session_for(spec), spec, plan_tuple(spec, index)))
 
 
-def make_shard(req: GenerateRequest, j: int) -> tuple[int, str, dict]:
-    """Generate and write shard ``j``; returns (j, path, software/renderer info)."""
-    from .dataset_writer import row_from_tuple, shard_name, write_shard
-
-    session = _session_for(req.spec)
-    lo, hi = j * req.rows_per_shard, min((j + 1) * req.rows_per_shard, req.n_tuples)
-    rows, info = [], {}
-    for i in range(lo, hi):
-        t = generate_tuple(session, req.spec, plan_tuple(req.spec, i))
-        rows.append(row_from_tuple(t))
-        info = {"software": t.meta.get("software", {}), "renderer": t.meta.get("renderer")}
-        if _TICKS is not None:
-            _TICKS.put(1)
-    path = req.out / "data" / shard_name(req.spec.name, j, req.n_shards)
-    write_shard(rows, path)
-    return j, str(path), info
-
-
-def _make_shard_task(args):
-    return make_shard(*args)
+def _make_row_task(args) -> dict:
+    return make_row(*args)
 
 
 def pending_shards(req: GenerateRequest) -> list[int]:
@@ -134,9 +118,19 @@ def _check_layout(req: GenerateRequest) -> None:
         raise ScodError(f"{req.out} holds shards of another size or split ({foreign[0]}); use another --out")
 
 
+def _shard_range(req: GenerateRequest, j: int) -> range:
+    return range(j * req.rows_per_shard, min((j + 1) * req.rows_per_shard, req.n_tuples))
+
+
 def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
-    """Generate the missing shards of ``req``; write manifest and card once all exist."""
+    """Generate the missing shards of ``req``; write manifest and card once all exist.
+
+    Tuples are independent (fresh scene each), so workers take indices in order and the
+    main process writes each shard as soon as its rows are in.
+    """
     from tqdm import tqdm
+
+    from .dataset_writer import shard_name, write_shard
 
     i, n = req.shard
     if not (0 <= i < n):
@@ -145,46 +139,29 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
         raise ScodError("--workers must be >= 1")
     _check_layout(req)
     todo = pending_shards(req)
-    n_rows = sum(min((j + 1) * req.rows_per_shard, req.n_tuples) - j * req.rows_per_shard for j in todo)
-    bar = tqdm(total=n_rows, unit="tuple", desc=f"{req.spec.dataset_id}", disable=not progress, file=sys.stderr)
-    info: dict = {}
-    if req.workers == 1 or len(todo) <= 1:
-        ticks = _BarTicks(bar)
-        _init_worker(ticks)
-        try:
-            for j in todo:
-                info = make_shard(req, j)[2] or info
-        finally:
-            _init_worker(None)
+    indices = [k for j in todo for k in _shard_range(req, j)]
+    bar = tqdm(total=len(indices), unit="tuple", desc=req.spec.dataset_id, disable=not progress, file=sys.stderr)
+    pool = None
+    if req.workers > 1 and len(indices) > 1:
+        pool = mp.get_context("spawn").Pool(min(req.workers, len(indices)))
+        rows_iter = pool.imap(_make_row_task, [(req.spec, k) for k in indices])
     else:
-        ctx = mp.get_context("spawn")
-        queue = ctx.Manager().Queue()
-        with ctx.Pool(req.workers, initializer=_init_worker, initargs=(queue,)) as pool:
-            results = pool.imap_unordered(_make_shard_task, [(req, j) for j in todo])
-            done = 0
-            while done < len(todo):
-                while not queue.empty():
-                    bar.update(queue.get())
-                try:
-                    info = results.next(timeout=0.5)[2] or info
-                    done += 1
-                except mp.TimeoutError:
-                    continue
-            while not queue.empty():
-                bar.update(queue.get())
-    bar.close()
-    return finalize(req, info)
+        rows_iter = (make_row(req.spec, k) for k in indices)
+    try:
+        for j in todo:
+            rows = []
+            for _ in _shard_range(req, j):
+                rows.append(next(rows_iter))
+                bar.update(1)
+            write_shard(rows, req.out / "data" / shard_name(req.spec.name, j, req.n_shards))
+    finally:
+        if pool is not None:
+            pool.terminate()
+        bar.close()
+    return finalize(req)
 
 
-class _BarTicks:
-    def __init__(self, bar):
-        self.bar = bar
-
-    def put(self, k: int) -> None:
-        self.bar.update(k)
-
-
-def finalize(req: GenerateRequest, info: dict) -> dict:
+def finalize(req: GenerateRequest) -> dict:
     """Manifest + card if every shard of the split exists; else report what is missing."""
     from .dataset_writer import outcome_counts, shard_name, write_card, write_manifest
 
@@ -192,8 +169,7 @@ def finalize(req: GenerateRequest, info: dict) -> dict:
     missing = [p.name for p in files if not p.exists()]
     if missing:
         return {"complete": False, "missing": missing}
-    if not info:
-        info = _info_from_shard(files[0])
+    info = _info_from_shard(files[0])
     from .doctor import mesa_version
 
     renderer = {"device": info.get("renderer"), "mesa": mesa_version()}
