@@ -126,6 +126,15 @@ def cmd_generate(args) -> int:
     return 0
 
 
+def cmd_download(args) -> int:
+    from .download import DownloadRequest, download_split
+
+    req = DownloadRequest(args.split, args.version, args.size, args.out, args.source, args.endpoint)
+    res = download_split(req, progress=not args.quiet)
+    print(f"{res['out']}: {res['files']} file(s) verified against manifest.json ({res['reused']} already present)")
+    return 0
+
+
 def cmd_demo(args) -> int:
     """One unambiguous SC-experiment of each outcome, as PNG + JSON."""
     from .demo import run_demo
@@ -180,6 +189,19 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--shard-size", type=int, default=None, help="rows per Parquet shard (default: the spec's)")
     gen.add_argument("--quiet", action="store_true", help="no progress bar")
     gen.set_defaults(func=cmd_generate)
+
+    dl = sub.add_parser("download", help="download a split and verify every file against its manifest",
+                        description="Fetch <version>/<size>/<split>/ from the Hub, a mirror or a directory; "
+                                    "every file is re-hashed; partial downloads resume.")
+    dl.add_argument("--split", required=True, help="split name, e.g. test-id")
+    dl.add_argument("--version", default="v1", help="dataset version, also the Hub revision (default: v1)")
+    dl.add_argument("--size", default="mini", choices=["mini", "full"], help="default: mini")
+    dl.add_argument("--out", type=Path, required=True, help="split directory to fill")
+    dl.add_argument("--source", default="hf://scod-bench/scod-bench",
+                    help="hf://OWNER/NAME (default hf://scod-bench/scod-bench), http(s)://mirror or a directory")
+    dl.add_argument("--endpoint", default=None, help="Hugging Face Hub endpoint (default: $HF_ENDPOINT or the Hub)")
+    dl.add_argument("--quiet", action="store_true", help="no progress bar")
+    dl.set_defaults(func=cmd_download)
 
     d = sub.add_parser("demo", help="the embedded default: one SC-experiment of each outcome")
     d.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory (default: out/demo)")

@@ -1,0 +1,105 @@
+"""Download from a real HTTP server on 127.0.0.1 and from a directory, with verification."""
+
+import functools
+import http.server
+import json
+import shutil
+import subprocess
+import sys
+import threading
+
+import datasets
+import pytest
+
+from scod_bench.download import DownloadError, DownloadRequest, download_split
+from scod_bench.generate import GenerateRequest, generate_split
+from scod_bench.splits import load_spec
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    """A source tree <root>/v1/mini/test-id/ holding a freshly generated 3-tuple split."""
+    root = tmp_path_factory.mktemp("mirror")
+    generate_split(GenerateRequest(load_spec("test-id"), "mini", 3, root / "v1" / "mini" / "test-id",
+                                   shard_size=2), progress=False)
+    return root
+
+
+@pytest.fixture()
+def server(root):
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(root))
+    handler.log_message = lambda *a, **k: None
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}"
+    httpd.shutdown()
+    httpd.server_close()
+
+
+def _req(out, source):
+    return DownloadRequest("test-id", "v1", "mini", out, source)
+
+
+def test_http_mirror_download_verifies_and_loads(server, tmp_path):
+    out = tmp_path / "dl"
+    res = download_split(_req(out, server), progress=False)
+    assert res["files"] == 2 and res["reused"] == 0
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["source"] == "downloaded" and m["downloaded_from"] == server
+    assert len(datasets.load_dataset(str(out), split="test_id")) == 3
+
+
+def test_second_download_reuses_verified_files(server, tmp_path):
+    out = tmp_path / "dl"
+    download_split(_req(out, server), progress=False)
+    assert download_split(_req(out, server), progress=False)["reused"] == 2
+
+
+def test_partial_file_is_completed(server, root, tmp_path):
+    out = tmp_path / "dl"
+    src = sorted((root / "v1" / "mini" / "test-id" / "data").glob("*.parquet"))[0]
+    (out / "data").mkdir(parents=True)
+    (out / "data" / (src.name + ".part")).write_bytes(src.read_bytes()[: len(src.read_bytes()) // 2])
+    download_split(_req(out, server), progress=False)
+    assert (out / "data" / src.name).read_bytes() == src.read_bytes()
+    assert not list((out / "data").glob("*.part"))
+
+
+def test_flipped_byte_fails_naming_the_file_and_leaves_no_bad_file(root, tmp_path):
+    bad_root = tmp_path / "bad"
+    shutil.copytree(root, bad_root)
+    victim = sorted((bad_root / "v1" / "mini" / "test-id" / "data").glob("*.parquet"))[1]
+    data = bytearray(victim.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    victim.write_bytes(bytes(data))
+    out = tmp_path / "dl"
+    with pytest.raises(DownloadError, match=victim.name + ".*sha256"):
+        download_split(_req(out, str(bad_root)), progress=False)
+    assert not (out / "data" / victim.name).exists() and not (out / "manifest.json").exists()
+
+
+def test_manifest_path_escaping_the_directory_is_refused(root, tmp_path):
+    evil = tmp_path / "evil"
+    shutil.copytree(root, evil)
+    mpath = evil / "v1" / "mini" / "test-id" / "manifest.json"
+    m = json.loads(mpath.read_text())
+    m["files"][0]["path"] = "../../outside.parquet"
+    mpath.write_text(json.dumps(m))
+    with pytest.raises(DownloadError, match="escapes"):
+        download_split(_req(tmp_path / "dl", str(evil)), progress=False)
+    assert not (tmp_path / "outside.parquet").exists()
+
+
+def test_local_directory_source_works(root, tmp_path):
+    out = tmp_path / "dl"
+    assert download_split(_req(out, str(root)), progress=False)["files"] == 2
+    assert (out / "README.md").exists()
+
+
+def test_offline_hub_source_suggests_generate(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "download", "--split", "test-id", "--out",
+                        str(tmp_path / "x"), "--quiet"], capture_output=True, text=True, timeout=300,
+                       env={**__import__("os").environ, "HF_HUB_OFFLINE": "1"})
+    assert r.returncode == 2
+    assert "scod-bench generate --split test-id" in r.stderr
