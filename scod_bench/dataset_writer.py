@@ -195,7 +195,9 @@ layout seeds [{spec.layout_seeds[0]}, {spec.layout_seeds[1]}).
 Tuples: {n_tuples} ({", ".join(f"{k}: {v}" for k, v in counts.items())}).
 
 Load with `datasets.load_dataset("<this directory>", split="{hf_split_name(spec.name)}")` or
-`datasets.load_dataset("parquet", data_files="<this directory>/data/*.parquet")`.
+`datasets.load_dataset("parquet", data_files="<this directory>/data/*.parquet")`. The first form
+caches by directory *name*: after regenerating a split into a directory of the same name, pass
+`download_mode="force_redownload"` or `datasets` may return the old rows.
 
 | column | shape, dtype, unit |
 |---|---|

@@ -12,17 +12,11 @@ import datasets
 import pytest
 
 from scod_bench.download import DownloadError, DownloadRequest, download_split
-from scod_bench.generate import GenerateRequest, generate_split
-from scod_bench.splits import load_spec
 
 
 @pytest.fixture(scope="module")
-def root(tmp_path_factory):
-    """A source tree <root>/v1/mini/test-id/ holding a freshly generated 3-tuple split."""
-    root = tmp_path_factory.mktemp("mirror")
-    generate_split(GenerateRequest(load_spec("test-id"), "mini", 3, root / "v1" / "mini" / "test-id",
-                                   shard_size=2), progress=False)
-    return root
+def root(generated_root):
+    return generated_root
 
 
 @pytest.fixture()
@@ -47,7 +41,7 @@ def test_http_mirror_download_verifies_and_loads(server, tmp_path):
     assert res["files"] == 2 and res["reused"] == 0
     m = json.loads((out / "manifest.json").read_text())
     assert m["source"] == "downloaded" and m["downloaded_from"] == server
-    assert len(datasets.load_dataset(str(out), split="test_id")) == 3
+    assert len(datasets.load_dataset(str(out), split="test_id")) == 4
 
 
 def test_second_download_reuses_verified_files(server, tmp_path):

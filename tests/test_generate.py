@@ -15,14 +15,12 @@ N, SHARD = 4, 2
 
 
 def _req(out, **kw):
-    return GenerateRequest(load_spec("test-id"), "custom", N, out, shard_size=SHARD, **kw)
+    return GenerateRequest(load_spec("test-id"), "mini", N, out, shard_size=SHARD, **kw)
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    out = tmp_path_factory.mktemp("ref") / "test-id"
-    generate_split(_req(out), progress=False)
-    return out
+def reference(generated_split):
+    return generated_split
 
 
 def _shard_bytes(out):
