@@ -64,10 +64,14 @@ def cmd_experiment(args) -> int:
 
     session = SimSession(layout, cfg.camera, _backend(args))
     try:
-        tup = run_sc_experiment(session, layout, args.seed, cfg, situation=args.situation)
+        tup = run_sc_experiment(session, layout, args.seed, cfg, situation=args.situation, record=args.record_mcap)
     finally:
         session.close()
     write_tuple_dir(tup, args.out)
+    if args.record_mcap:
+        from .mcap_log import write_experiment_mcap
+
+        write_experiment_mcap(tup, args.out / "experiment.mcap")
     _summary(tup, args.out)
     return 0
 
@@ -116,7 +120,7 @@ def cmd_generate(args) -> int:
     n = spec.size(args.size)
     size_name = args.size if not str(args.size).isdigit() else "custom"
     req = GenerateRequest(spec, size_name, n, args.out, workers=args.workers, shard=_parse_shard(args.shard),
-                          shard_size=args.shard_size)
+                          shard_size=args.shard_size, record_mcap=args.record_mcap)
     result = generate_split(req, progress=not args.quiet)
     if result["complete"]:
         print(f"{args.out}: {n} tuples of {spec.dataset_id} in {req.n_shards} shard(s); manifest.json and README.md written")
@@ -168,6 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="DOFs to command (default: shoulder_pan_joint; also base_rotation, other arm/body joints)")
     e.add_argument("--situation", choices=["immovable", "object", "furniture-object", "open"], default=None,
                    help="force the start situation (default: drawn from the seed)")
+    e.add_argument("--record-mcap", action="store_true",
+                   help="also write DIR/experiment.mcap (images, masks, joint states, actions; Foxglove)")
     e.set_defaults(func=cmd_experiment)
 
     g = sub.add_parser("procedural", help="make one procedural training tuple (paper Sec. 2.3)")
@@ -187,6 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--workers", type=int, default=1, help="worker processes, one simulator each (default: 1)")
     gen.add_argument("--shard", default="0/1", help="I/N: make only shards j with j %% N == I (default: 0/1)")
     gen.add_argument("--shard-size", type=int, default=None, help="rows per Parquet shard (default: the spec's)")
+    gen.add_argument("--record-mcap", action="store_true",
+                     help="also write one MCAP log per SC-experiment under DIR/mcap/ (not in the manifest)")
     gen.add_argument("--quiet", action="store_true", help="no progress bar")
     gen.set_defaults(func=cmd_generate)
 

@@ -17,7 +17,7 @@ import numpy as np
 from .errors import ConfigError, SamplingError
 from .label import LabelConfig, label_outcome
 from .seeding import rng_for
-from .sim.dofs import DEFAULT_DOFS, DofSpec, resolve_dofs
+from .sim.dofs import CONTROL_DT, DEFAULT_DOFS, DofSpec, resolve_dofs
 from .sim.layout import HomeLayout, SceneConfig, build_layout
 from .sim.session import CameraConfig, SettleConfig, SimSession
 from .sim.start import StartConfig, sample_start
@@ -89,11 +89,21 @@ def sample_actions(rng: np.random.Generator, cfg: ActionConfig, start: np.ndarra
     )
 
 
-def play(session: SimSession, dofs: tuple[DofSpec, ...], sequence: np.ndarray, settle: SettleConfig) -> int:
-    """Send each command for 0.1 s, then hold still until settled; returns settle steps."""
-    for deltas in sequence:
+def play(session: SimSession, dofs: tuple[DofSpec, ...], sequence: np.ndarray, settle: SettleConfig,
+         trace: list | None = None) -> int:
+    """Send each command for 0.1 s, then hold still until settled; returns settle steps.
+
+    ``trace`` (optional) receives (time s, {joint: position}) after every command and once
+    more after settling.
+    """
+    for k, deltas in enumerate(sequence):
         session.command(dofs, deltas)
-    return session.settle(settle, dofs)
+        if trace is not None:
+            trace.append((round((k + 1) * CONTROL_DT, 6), session.joint_positions()))
+    steps = session.settle(settle, dofs)
+    if trace is not None:
+        trace.append((round((len(sequence) + steps) * CONTROL_DT, 6), session.joint_positions()))
+    return steps
 
 
 def _start_meta(start: StartState) -> dict[str, Any]:
@@ -114,11 +124,12 @@ def scene_meta(layout: HomeLayout) -> dict[str, Any]:
 def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
                       cfg: ExperimentConfig = ExperimentConfig(), situation: str | None = None,
                       start: StartState | None = None,
-                      sequence: tuple[np.ndarray, np.ndarray] | None = None) -> SCTuple:
+                      sequence: tuple[np.ndarray, np.ndarray] | None = None, record: bool = False) -> SCTuple:
     """One labelled SC-experiment in ``layout`` (already loaded or loaded here) from ``seed``.
 
     ``start`` and ``sequence`` = (actions (L, D) rad, permutation (L,)) override the sampled
-    ones (scripted experiments); both are recorded in the metadata either way. PhysX keeps
+    ones (scripted experiments); both are recorded in the metadata either way. ``record``
+    keeps the joint trajectories of both rollouts in ``SCTuple.traces``. PhysX keeps
     contact caches across state restores, so the result is a pure function of the seed only
     in a freshly built scene: call ``session.load(layout, fresh=True)`` first (``generate`` does).
     """
@@ -150,10 +161,11 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
         if actions.shape != (len(perm), len(dofs)) or sorted(perm.tolist()) != list(range(len(perm))):
             raise ConfigError("sequence must be (actions of shape (L, n_dofs), a permutation of range(L))")
 
-    steps1 = play(session, dofs, actions, cfg.settle)
+    traces: tuple[list, list] | None = ([], []) if record else None
+    steps1 = play(session, dofs, actions, cfg.settle, traces[0] if traces else None)
     state1, frame1 = session.world_state(steps1), session.capture()
     session.restore_state(saved)
-    steps2 = play(session, dofs, actions[perm], cfg.settle)
+    steps2 = play(session, dofs, actions[perm], cfg.settle, traces[1] if traces else None)
     state2, frame2 = session.world_state(steps2), session.capture()
 
     lab = label_outcome(state1, state2, frame1, frame2, session.segmentation_ids(), cfg.label)
@@ -168,7 +180,8 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
         "diagnostics": lab.diagnostics, "generator_version": GENERATOR_VERSION,
         "config": _config_meta(cfg), "software": software_versions(), "renderer": session.renderer,
     }
-    return SCTuple(frame1.rgb, frame2.rgb, lab.mask1, lab.mask2, lab.outcome, meta, seg=(frame1.seg, frame2.seg))
+    return SCTuple(frame1.rgb, frame2.rgb, lab.mask1, lab.mask2, lab.outcome, meta, seg=(frame1.seg, frame2.seg),
+                   traces=traces)
 
 
 def _config_meta(cfg: ExperimentConfig) -> dict[str, Any]:

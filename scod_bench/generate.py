@@ -30,6 +30,7 @@ class GenerateRequest:
     workers: int = 1
     shard: tuple[int, int] = (0, 1)  # (I, N): this run makes shards j with j % N == I
     shard_size: int | None = None  # overrides the spec (changes the file layout)
+    record_mcap: bool = False  # write DIR/mcap/<index>.mcap per SC-experiment
 
     @property
     def rows_per_shard(self) -> int:
@@ -40,7 +41,7 @@ class GenerateRequest:
         return math.ceil(self.n_tuples / self.rows_per_shard)
 
 
-def generate_tuple(session, spec: SplitSpec, plan: TuplePlan) -> SCTuple:
+def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = False) -> SCTuple:
     """Tuple ``plan.index`` of ``spec`` in an open session whose camera matches the spec."""
     from .experiment import ActionConfig, ExperimentConfig, run_sc_experiment
     from .procedural import run_procedural_tuple
@@ -58,7 +59,7 @@ def generate_tuple(session, spec: SplitSpec, plan: TuplePlan) -> SCTuple:
             if spec.kind == "procedural":
                 t = run_procedural_tuple(session, layout, seed, cfg, outcome=plan.target)
             else:
-                t = run_sc_experiment(session, layout, seed, cfg)
+                t = run_sc_experiment(session, layout, seed, cfg, record=record)
         except SamplingError:
             continue
         if t.outcome == plan.target and not (spec.exclude_ambiguous and t.ambiguous):
@@ -86,11 +87,18 @@ def _session_for(spec: SplitSpec):
     return _SESSION
 
 
-def make_row(spec: SplitSpec, index: int) -> dict:
-    """Row ``index`` of ``spec`` as written to Parquet (PNG bytes included)."""
+def make_row(spec: SplitSpec, index: int, mcap_dir: Path | None = None) -> dict:
+    """Row ``index`` of ``spec`` as written to Parquet (PNG bytes included); with ``mcap_dir``
+    an SC-experiment's MCAP log is written there as ``<index, 6 digits>.mcap``."""
     from .dataset_writer import row_from_tuple
 
-    return row_from_tuple(generate_tuple(_session_for(spec), spec, plan_tuple(spec, index)))
+    record = mcap_dir is not None and spec.kind == "sc-experiment"
+    t = generate_tuple(_session_for(spec), spec, plan_tuple(spec, index), record=record)
+    if record:
+        from .mcap_log import write_experiment_mcap
+
+        write_experiment_mcap(t, Path(mcap_dir) / f"{index:06d}.mcap")
+    return row_from_tuple(t)
 
 
 def _make_row_task(args) -> dict:
@@ -140,13 +148,14 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     _check_layout(req)
     todo = pending_shards(req)
     indices = [k for j in todo for k in _shard_range(req, j)]
+    mcap_dir = req.out / "mcap" if req.record_mcap else None
     bar = tqdm(total=len(indices), unit="tuple", desc=req.spec.dataset_id, disable=not progress, file=sys.stderr)
     pool = None
     if req.workers > 1 and len(indices) > 1:
         pool = mp.get_context("spawn").Pool(min(req.workers, len(indices)))
-        rows_iter = pool.imap(_make_row_task, [(req.spec, k) for k in indices])
+        rows_iter = pool.imap(_make_row_task, [(req.spec, k, mcap_dir) for k in indices])
     else:
-        rows_iter = (make_row(req.spec, k) for k in indices)
+        rows_iter = (make_row(req.spec, k, mcap_dir) for k in indices)
     try:
         for j in todo:
             rows = []

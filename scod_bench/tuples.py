@@ -28,6 +28,8 @@ class SCTuple:
     meta: dict[str, Any] = field(default_factory=dict)
     seg: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
     """Optional raw per-actor segmentation (H x W int32) of obs1/obs2; not written by the writers."""
+    traces: tuple[list, list] | None = field(default=None, repr=False, compare=False)
+    """Optional joint trajectories of the two rollouts: [(time s, {joint: rad or m}), ...]."""
 
     @property
     def ambiguous(self) -> bool:

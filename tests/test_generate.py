@@ -92,3 +92,12 @@ def test_cli_with_two_workers_writes_the_same_files(reference, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "tuple" in r.stderr  # the progress bar
     assert _shard_bytes(out) == _shard_bytes(reference)
+
+
+def test_recording_mcap_logs_leaves_the_data_unchanged(reference, tmp_path):
+    out = tmp_path / "rec"
+    generate_split(GenerateRequest(load_spec("test-id"), "mini", N, out, shard_size=SHARD, shard=(0, 2),
+                                   record_mcap=True), progress=False)
+    assert sorted(p.name for p in (out / "mcap").glob("*.mcap")) == ["000000.mcap", "000001.mcap"]
+    name = sorted((reference / "data").glob("*.parquet"))[0].name
+    assert (out / "data" / name).read_bytes() == (reference / "data" / name).read_bytes()

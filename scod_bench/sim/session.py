@@ -253,6 +253,11 @@ class SimSession:
         seg = data["segmentation"][0, ..., 0].cpu().numpy().astype(np.int32)
         return Frame(rgb=np.ascontiguousarray(rgb), seg=np.ascontiguousarray(seg))
 
+    def joint_positions(self) -> dict[str, float]:
+        """Every active joint's position (rad or m), base joints included."""
+        q = self.robot.get_qpos()[0].cpu().numpy()
+        return {n: float(v) for n, v in zip(self._joint_names, q)}
+
     def world_state(self, settle_steps: int = 0) -> WorldState:
         q = self.robot.get_qpos()[0].cpu().numpy()
         joints = {n: float(v) for n, v in zip(self._joint_names, q) if n not in BASE_JOINTS}
