@@ -42,8 +42,10 @@ class SCODDataset:
         files = sorted((self.directory / "data").glob("*.parquet"))
         if not files:
             raise ScodError(f"{self.directory} has no data/*.parquet; generate or download the split first")
-        self._tables = [pq.read_table(str(f), columns=COLUMNS, memory_map=True) for f in files]
-        self._starts = np.cumsum([0] + [t.num_rows for t in self._tables]).tolist()
+        tables = [pq.read_table(str(f), columns=COLUMNS, memory_map=True) for f in files]
+        # one contiguous array per column and file: row access is then a scalar lookup
+        self._columns = [{c: t.column(c).combine_chunks() for c in COLUMNS} for t in tables]
+        self._starts = np.cumsum([0] + [t.num_rows for t in tables]).tolist()
 
     def __len__(self) -> int:
         return self._starts[-1]
@@ -56,9 +58,12 @@ class SCODDataset:
         if not 0 <= index < len(self):
             raise IndexError(index)
         k = bisect_right(self._starts, index) - 1
-        row = self._tables[k].slice(index - self._starts[k], 1).to_pylist()[0]
-        obs = [torch.from_numpy(_decode_rgb(row[c]["bytes"])).permute(2, 0, 1).float().div_(255.0)
-               for c in ("obs1", "obs2")]
-        masks = np.stack([_decode_mask(row["mask1"]["bytes"]), _decode_mask(row["mask2"]["bytes"])])
+        cols, r = self._columns[k], index - self._starts[k]
+
+        def png(c: str) -> bytes:
+            return cols[c].field("bytes")[r].as_py()
+
+        obs = [torch.from_numpy(_decode_rgb(png(c))).permute(2, 0, 1).float().div_(255.0) for c in ("obs1", "obs2")]
+        masks = np.stack([_decode_mask(png("mask1")), _decode_mask(png("mask2"))])
         return {"obs1": obs[0], "obs2": obs[1], "masks": torch.from_numpy(masks.astype(np.float32)),
-                "outcome": torch.tensor(row["outcome"], dtype=torch.int64), "id": row["id"]}
+                "outcome": torch.tensor(cols["outcome"][r].as_py(), dtype=torch.int64), "id": cols["id"][r].as_py()}
