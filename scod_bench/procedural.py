@@ -43,6 +43,9 @@ class ProceduralConfig:
     base_turn: tuple[float, float] = (0.15, 1.2)
     arm_pan: tuple[float, float] = (0.3, 0.9)
     max_attempts: int = 20
+    start_clearance: float = 0.5
+    """Free radius (m) around the shoulder at the start; smaller than SC ``open`` starts
+    (0.95 m) because nothing is swept here, so small cluttered rooms still qualify."""
 
 
 def _scatter(rng, layout: HomeLayout, start: StartState, pcfg: ProceduralConfig) -> tuple[ObjectSpec, ...]:
@@ -117,7 +120,7 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
     if outcome not in OUTCOMES:
         raise SamplingError(f"unknown outcome '{outcome}'; choose from {OUTCOMES}")
     for attempt in range(pcfg.max_attempts):
-        start = sample_start(rng, layout, cfg.start, "open")
+        start = sample_start(rng, layout, replace(cfg.start, open_clearance=pcfg.start_clearance), "open")
         start = replace(start, objects=_scatter(rng, layout, start, pcfg), situation="procedural")
         session.set_start(start, cfg.settle)
         s1, f1 = session.world_state(), session.capture()

@@ -26,3 +26,12 @@ def test_moved_tuple_masks_cover_the_displaced_objects(session, default_layout):
     assert t.mask1.any() or t.mask2.any()
     # masks differ from each other: the objects are somewhere else in obs2
     assert not np.array_equal(t.mask1, t.mask2)
+
+
+def test_small_cluttered_room_still_yields_procedural_tuples(session):
+    """Regression: studio/158 (one 4.6 x 4.1 m room, four pieces) had no 0.95 m-clear spot."""
+    from scod_bench.sim.layout import SEEN_PALETTES, SceneConfig, build_layout
+
+    layout = build_layout(SceneConfig("studio", 158, SEEN_PALETTES, "set-a"))
+    for outcome in ("identical", "different", "moved"):
+        assert run_procedural_tuple(session, layout, 0, outcome=outcome).outcome == outcome
