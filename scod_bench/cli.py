@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from .errors import ScodError
+from .tuples import SCTuple
 
 DEMO_SCENE_SEEDS = range(0, 8)
 
@@ -52,22 +53,29 @@ def _check_out(out: Path) -> None:
         raise ScodError(f"{out} already exists; choose another --out or remove it")
 
 
-def cmd_experiment(args) -> int:
+def _run_one(args, run) -> SCTuple:
+    """Build the scene, open a session, ``run(session, layout, cfg)`` and write the tuple dir."""
     from .sim.layout import build_layout
+    from .sim.session import SimSession
+    from .tuple_io import write_tuple_dir
 
     scene, cfg = _configs(args)
     _check_out(args.out)
     layout = build_layout(scene)
-    from .experiment import run_sc_experiment
-    from .sim.session import SimSession
-    from .tuple_io import write_tuple_dir
-
     session = SimSession(layout, cfg.camera, _backend(args))
     try:
-        tup = run_sc_experiment(session, layout, args.seed, cfg, situation=args.situation, record=args.record_mcap)
+        tup = run(session, layout, cfg)
     finally:
         session.close()
     write_tuple_dir(tup, args.out)
+    return tup
+
+
+def cmd_experiment(args) -> int:
+    from .experiment import run_sc_experiment
+
+    tup = _run_one(args, lambda s, layout, cfg: run_sc_experiment(
+        s, layout, args.seed, cfg, situation=args.situation, record=args.record_mcap))
     if args.record_mcap:
         from .mcap_log import write_experiment_mcap
 
@@ -78,19 +86,8 @@ def cmd_experiment(args) -> int:
 
 def cmd_procedural(args) -> int:
     from .procedural import run_procedural_tuple
-    from .sim.layout import build_layout
-    from .sim.session import SimSession
-    from .tuple_io import write_tuple_dir
 
-    scene, cfg = _configs(args)
-    _check_out(args.out)
-    layout = build_layout(scene)
-    session = SimSession(layout, cfg.camera, _backend(args))
-    try:
-        tup = run_procedural_tuple(session, layout, args.seed, cfg, outcome=args.outcome)
-    finally:
-        session.close()
-    write_tuple_dir(tup, args.out)
+    tup = _run_one(args, lambda s, layout, cfg: run_procedural_tuple(s, layout, args.seed, cfg, outcome=args.outcome))
     _summary(tup, args.out)
     return 0
 

@@ -18,9 +18,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-import cv2
-import numpy as np
-
+from .png import encode_png
 from .tuples import OUTCOMES, SCTuple
 
 COLUMNS_DOC = {
@@ -68,22 +66,12 @@ def features():
     })
 
 
-def _png(img: np.ndarray, bilevel: bool = False) -> bytes:
-    if bilevel:
-        ok, buf = cv2.imencode(".png", img.astype(np.uint8), [cv2.IMWRITE_PNG_BILEVEL, 1])
-    else:
-        ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-    if not ok:
-        raise ValueError("PNG encoding failed")
-    return buf.tobytes()
-
-
 def row_from_tuple(t: SCTuple) -> dict[str, Any]:
     m = t.meta
     software = dict(m.get("software", {}), renderer=m.get("renderer"))
     return {
-        "id": m["id"], "obs1": {"bytes": _png(t.obs1), "path": None}, "obs2": {"bytes": _png(t.obs2), "path": None},
-        "mask1": {"bytes": _png(t.mask1, True), "path": None}, "mask2": {"bytes": _png(t.mask2, True), "path": None},
+        "id": m["id"], "obs1": {"bytes": encode_png(t.obs1), "path": None}, "obs2": {"bytes": encode_png(t.obs2), "path": None},
+        "mask1": {"bytes": encode_png(t.mask1, True), "path": None}, "mask2": {"bytes": encode_png(t.mask2, True), "path": None},
         "outcome": OUTCOMES.index(t.outcome), "ambiguous": bool(m.get("ambiguous", False)), "kind": m["kind"],
         "scene_family": m["scene_family"], "scene_seed": int(m["scene_seed"]), "palette": m["palette"],
         "object_set": m["object_set"], "object_ids": list(m["object_ids"]), "fov_deg": float(m["fov_deg"]),
@@ -105,8 +93,8 @@ def write_shard(rows: list[dict[str, Any]], path: Path) -> Path:
 
     datasets.disable_progress_bars()
     path.parent.mkdir(parents=True, exist_ok=True)
-    columns = {k: [r[k] for r in rows] for k in features()}
-    ds = datasets.Dataset.from_dict(columns, features=features())
+    feats = features()
+    ds = datasets.Dataset.from_dict({k: [r[k] for r in rows] for k in feats}, features=feats)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         ds.to_parquet(str(tmp))
@@ -148,14 +136,14 @@ def _atomic_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def write_manifest(out: Path, spec, size_name: str, n_tuples: int, files: list[Path], renderer: dict[str, Any],
-                   software: dict[str, Any]) -> Path:
+def write_manifest(out: Path, spec, size_name: str, n_tuples: int, files: list[Path], counts: dict[str, int],
+                   renderer: dict[str, Any], software: dict[str, Any]) -> Path:
     """``manifest.json`` for a complete split directory."""
     entries = [{"path": str(p.relative_to(out)), "bytes": p.stat().st_size, "sha256": sha256_of(p),
                 "num_rows": parquet_rows(p)} for p in files]
     manifest = {
         "dataset": "scod-bench", "version": spec.version, "split": spec.name, "kind": spec.kind,
-        "size": n_tuples, "size_name": size_name, "files": entries, "outcome_counts": outcome_counts(files),
+        "size": n_tuples, "size_name": size_name, "files": entries, "outcome_counts": counts,
         "generator_version": spec.generator_version, "software": software, "renderer": renderer,
         "source": "generated", "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
     }

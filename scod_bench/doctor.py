@@ -7,13 +7,8 @@ import subprocess
 import sys
 from dataclasses import dataclass, field
 
+from .sim.session import VULKAN_FIX
 from .versions import _version
-
-FIX_VULKAN = (
-    "install the CPU Vulkan driver: Debian 13 `apt-get install mesa-vulkan-drivers`; Debian 12 "
-    "`apt-get install -t bookworm-backports mesa-vulkan-drivers` (needs Mesa >= 24.3), or run `make setup`"
-)
-
 
 @dataclass
 class DoctorReport:
@@ -60,7 +55,7 @@ def run_doctor() -> DoctorReport:
         name, err = _vulkan_device()
         rep.lines.append(("vulkan device", name or f"none ({err})"))
         if name is None:
-            rep.problems.append(f"SAPIEN cannot render: {err}; {FIX_VULKAN}")
+            rep.problems.append(f"SAPIEN cannot render: {err}" + ("" if VULKAN_FIX in err else f"; {VULKAN_FIX}"))
         else:
             kind = "CPU (llvmpipe/lavapipe)" if "llvmpipe" in name.lower() else "GPU"
             rep.lines.append(("renderer kind", kind))

@@ -18,7 +18,7 @@ from .errors import ConfigError, SamplingError
 from .label import LabelConfig, label_outcome
 from .seeding import rng_for
 from .sim.dofs import CONTROL_DT, DEFAULT_DOFS, DofSpec, resolve_dofs
-from .sim.layout import HomeLayout, SceneConfig, build_layout
+from .sim.layout import HomeLayout, SceneConfig
 from .sim.session import CameraConfig, SettleConfig, SimSession
 from .sim.start import StartConfig, sample_start
 from .sim.state import StartState
@@ -201,19 +201,5 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
-def experiment(scene: SceneConfig, seed: int, cfg: ExperimentConfig | None = None,
-               session: SimSession | None = None, situation: str | None = None) -> SCTuple:
-    """Convenience: build the layout, open a session if none is given, run one experiment."""
-    cfg = cfg or ExperimentConfig(scene=scene)
-    layout = build_layout(scene)
-    own = session is None
-    session = session or SimSession(layout, cfg.camera)
-    try:
-        return run_sc_experiment(session, layout, seed, cfg, situation)
-    finally:
-        if own:
-            session.close()
-
-
-__all__ = ["ActionConfig", "ExperimentConfig", "GENERATOR_VERSION", "experiment", "play",
+__all__ = ["ActionConfig", "ExperimentConfig", "GENERATOR_VERSION", "play",
            "run_sc_experiment", "sample_actions", "violates_limits"]

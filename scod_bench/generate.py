@@ -182,8 +182,9 @@ def finalize(req: GenerateRequest) -> dict:
     from .doctor import mesa_version
 
     renderer = {"device": info.get("renderer"), "mesa": mesa_version()}
-    write_manifest(req.out, req.spec, req.size_name, req.n_tuples, files, renderer, info.get("software", {}))
-    write_card(req.out, req.spec, req.n_tuples, outcome_counts(files))
+    counts = outcome_counts(files)
+    write_manifest(req.out, req.spec, req.size_name, req.n_tuples, files, counts, renderer, info.get("software", {}))
+    write_card(req.out, req.spec, req.n_tuples, counts)
     return {"complete": True, "files": [str(p) for p in files]}
 
 

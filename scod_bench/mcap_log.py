@@ -19,9 +19,9 @@ import json
 import os
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from .png import encode_png
 from .tuples import SCTuple
 
 _IMAGE_SCHEMA = {
@@ -43,15 +43,6 @@ _ACTIONS_SCHEMA = {"type": "object", "title": "scod.Actions", "properties": {
 _META_SCHEMA = {"type": "object", "title": "scod.Metadata", "properties": {
     "id": {"type": "string"}, "outcome": {"type": "string"}, "ambiguous": {"type": "boolean"},
     "version": {"type": "string"}, "seed": {"type": "integer"}}}
-
-
-def _png(img: np.ndarray) -> bytes:
-    if img.ndim == 3:
-        img = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
-    ok, buf = cv2.imencode(".png", img)
-    if not ok:
-        raise ValueError("PNG encoding failed")
-    return buf.tobytes()
 
 
 def _ns(t: float) -> int:
@@ -98,7 +89,7 @@ def write_experiment_mcap(t: SCTuple, path: Path) -> Path:
             sec, nsec = divmod(_ns(when), 10**9)
             put(channel(topic, "foxglove.CompressedImage"), when, {
                 "timestamp": {"sec": sec, "nsec": nsec}, "frame_id": "head_camera",
-                "data": base64.b64encode(_png(img)).decode("ascii"), "format": "png"})
+                "data": base64.b64encode(encode_png(img)).decode("ascii"), "format": "png"})
         w.finish()
     os.replace(tmp, path)
     return path

@@ -16,22 +16,12 @@ import tempfile
 from pathlib import Path
 
 import cv2
-import numpy as np
 
 from .errors import ScodError
+from .png import encode_png
 from .tuples import SCTuple
 
 FILES = ("obs1.png", "obs2.png", "mask1.png", "mask2.png", "meta.json")
-
-
-def _write_png(path: Path, img: np.ndarray, bits1: bool = False) -> None:
-    if bits1:
-        ok, buf = cv2.imencode(".png", img.astype(np.uint8), [cv2.IMWRITE_PNG_BILEVEL, 1])
-    else:
-        ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-    if not ok:
-        raise ScodError(f"could not encode {path.name}")
-    path.write_bytes(buf.tobytes())
 
 
 def write_tuple_dir(tup: SCTuple, out: Path, overwrite: bool = False) -> Path:
@@ -42,10 +32,10 @@ def write_tuple_dir(tup: SCTuple, out: Path, overwrite: bool = False) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
-        _write_png(tmp / "obs1.png", tup.obs1)
-        _write_png(tmp / "obs2.png", tup.obs2)
-        _write_png(tmp / "mask1.png", tup.mask1, bits1=True)
-        _write_png(tmp / "mask2.png", tup.mask2, bits1=True)
+        (tmp / "obs1.png").write_bytes(encode_png(tup.obs1))
+        (tmp / "obs2.png").write_bytes(encode_png(tup.obs2))
+        (tmp / "mask1.png").write_bytes(encode_png(tup.mask1, bilevel=True))
+        (tmp / "mask2.png").write_bytes(encode_png(tup.mask2, bilevel=True))
         meta = dict(tup.meta, outcome=tup.outcome)
         (tmp / "meta.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
         if out.exists():

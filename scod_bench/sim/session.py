@@ -167,11 +167,11 @@ class SimSession:
             q[self._joint_names.index(name)] = v
         self.robot.set_qpos(torch.tensor(q, dtype=torch.float32)[None])
         self.robot.set_qvel(torch.zeros((1, len(q))))
+        import sapien
+
         actors = self.object_actors()
         for obj in start.objects:
             actor = actors[obj.name]
-            import sapien
-
             actor.set_pose(sapien.Pose(p=[obj.x, obj.y, obj.z + 0.002],
                                        q=[math.cos(obj.yaw / 2), 0, 0, math.sin(obj.yaw / 2)]))
             actor.set_linear_velocity(torch.zeros((1, 3)))
