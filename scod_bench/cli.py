@@ -157,6 +157,44 @@ def cmd_doctor(args) -> int:
     return 0 if rep.ok else 1
 
 
+def cmd_evaluate(args) -> int:
+    from .evaluate import EvalConfig, evaluate, format_report
+    from .leaderboard import write_text_atomic
+
+    report = evaluate(args.predictions, args.data, EvalConfig(verify_files=not args.no_verify))
+    print(format_report(report))
+    if args.json:
+        write_text_atomic(args.json, json.dumps(report, indent=1) + "\n")
+        print(f"report: {args.json}")
+    return 0
+
+
+def cmd_submit(args) -> int:
+    from .leaderboard import Method, Submission, submit
+
+    official = {"yes": True, "no": False}[args.official_train]
+    sub = Submission(args.predictions, args.data, Method(args.name, args.description, args.url, args.parameters),
+                     args.submitter, args.notes, official)
+    entry = submit(sub, args.leaderboard)
+    m, d = entry["metrics"], entry["dataset"]
+    print(f"added {entry['method']['name']!r} on {d['version']}/{d['split']} ({d['size']} tuples) to "
+          f"{args.leaderboard}: movable IoU {m['movable_iou']['value']}, immovable acc "
+          f"{m['immovable_accuracy']['value']}, free-space acc {m['free_space_accuracy']['value']}")
+    return 0
+
+
+def cmd_leaderboard(args) -> int:
+    from .leaderboard import load, render, write_text_atomic
+
+    text = render(load(args.leaderboard), args.format, args.sort)
+    if args.out:
+        write_text_atomic(args.out, text)
+        print(f"wrote {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="scod-bench", description="Generate and inspect SC-experiments for the SCOD benchmark (SAPIEN + ManiSkill3, Fetch).")
     sub = p.add_subparsers(dest="command", required=True)
@@ -208,6 +246,45 @@ def build_parser() -> argparse.ArgumentParser:
     dl.add_argument("--quiet", action="store_true", help="no progress bar")
     dl.set_defaults(func=cmd_download)
 
+    ev = sub.add_parser("evaluate", help="score a predictions file (JSONL, COCO RLE masks) against a split",
+                        description="Score predictions with the standard protocol: movable-object IoU, immovable "
+                                    "and free-space accuracy (95 %% bootstrap CIs), confusion matrix, per-factor "
+                                    "and per-size breakdowns, order-swap consistency. Needs only the core install.")
+    ev.add_argument("predictions", type=Path, help="predictions .jsonl (schema: scod_bench/schemas/predictions.schema.json)")
+    ev.add_argument("--data", type=Path, required=True, help="split directory (manifest.json + data/*.parquet)")
+    ev.add_argument("--json", type=Path, default=None, help="also write the full report as JSON here")
+    ev.add_argument("--no-verify", action="store_true", help="skip re-hashing the split's files")
+    ev.set_defaults(func=cmd_evaluate)
+
+    sm = sub.add_parser("submit", help="evaluate predictions and add them to a leaderboard JSON",
+                        description="Run the evaluator on PREDICTIONS and append the result to the leaderboard "
+                                    "(created with the paper's reference rows if missing). Refuses a dataset "
+                                    "version mismatch and an exact duplicate; safe to run concurrently.")
+    sm.add_argument("predictions", type=Path, help="predictions .jsonl")
+    sm.add_argument("--data", type=Path, required=True, help="split directory the predictions are for")
+    sm.add_argument("--name", required=True, help="method name shown on the leaderboard")
+    sm.add_argument("--description", default="", help="one-line method description")
+    sm.add_argument("--url", default=None, help="code or paper URL")
+    sm.add_argument("--parameters", type=int, default=None, help="number of model parameters")
+    sm.add_argument("--submitter", default="", help="who submits (name or handle)")
+    sm.add_argument("--notes", default="", help="free text: training budget, device...")
+    sm.add_argument("--official-train", choices=["yes", "no"], default="yes",
+                    help="trained only on the official train split? (default: yes)")
+    sm.add_argument("--leaderboard", type=Path, default=Path("leaderboard/leaderboard.json"),
+                    help="leaderboard JSON (default: leaderboard/leaderboard.json)")
+    sm.set_defaults(func=cmd_submit)
+
+    lb = sub.add_parser("leaderboard", help="render the leaderboard as Markdown, HTML or JSON",
+                        description="Render leaderboard.json: one table per test split (and size); Markdown "
+                                    "sorted by --sort, HTML sortable by clicking a metric header.")
+    lb.add_argument("--leaderboard", type=Path, default=Path("leaderboard/leaderboard.json"),
+                    help="leaderboard JSON (default: leaderboard/leaderboard.json)")
+    lb.add_argument("--format", choices=["md", "html", "json"], default="md", help="default: md")
+    lb.add_argument("--sort", choices=["movable_iou", "immovable_accuracy", "free_space_accuracy"],
+                    default="movable_iou", help="Markdown sort key (default: movable_iou)")
+    lb.add_argument("--out", type=Path, default=None, help="output file (default: stdout)")
+    lb.set_defaults(func=cmd_leaderboard)
+
     d = sub.add_parser("demo", help="the embedded default: one SC-experiment of each outcome")
     d.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory (default: out/demo)")
     d.set_defaults(func=cmd_demo)
@@ -228,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    if args.command not in ("doctor",):
+    if args.command not in ("doctor", "leaderboard"):
         print(f"done in {time.time() - t0:.1f} s", file=sys.stderr)
     return rc
 

@@ -143,7 +143,7 @@ def _fetcher_for(req: DownloadRequest) -> tuple[_Fetcher, Path | None]:
     return _LocalFetcher(str(root / _rel(req))), None
 
 
-def _verify(path: Path, entry: dict) -> str | None:
+def verify_file(path: Path, entry: dict) -> str | None:
     """None if ``path`` matches the manifest entry, else what is wrong."""
     size = path.stat().st_size
     if size != entry["bytes"]:
@@ -175,7 +175,7 @@ def download_split(req: DownloadRequest, progress: bool = True) -> dict[str, Any
         bar = tqdm(total=sum(e["bytes"] for _, e in entries), unit="B", unit_scale=True, disable=not progress,
                    desc=f"{req.version}/{req.split}")
         for dest, entry in entries:
-            if dest.exists() and _verify(dest, entry) is None:
+            if dest.exists() and verify_file(dest, entry) is None:
                 reused += 1
                 bar.update(entry["bytes"])
                 continue
@@ -184,7 +184,7 @@ def download_split(req: DownloadRequest, progress: bool = True) -> dict[str, Any
             dest.parent.mkdir(parents=True, exist_ok=True)
             part = dest.with_name(dest.name + ".part")
             fetcher.fetch(entry["path"], part)
-            problem = _verify(part, entry)
+            problem = verify_file(part, entry)
             if problem:
                 part.unlink(missing_ok=True)
                 raise DownloadError(f"{entry['path']}: {problem}; the file was removed, run the command again "
