@@ -5,7 +5,7 @@ Usage: python bench/mask_coverage.py ROOT [--json OUT]
 ROOT holds split directories (e.g. out/data/v1/mini with test-id/, test-gen/, ...).
 For each split prints, per true outcome, the mean coverage of the two masks
 (fraction of the image): min, 10th percentile, median, max; and the moved-mask
-size in pixels. ``--json`` writes the same numbers (``tests/data/mask_coverage_v1_mini.json``
+size in pixels. It also scores the ground truth as predictions (every metric must be 1). ``--json`` writes the same numbers (``tests/data/mask_coverage_v1_mini.json``
 is this output for the v1 mini suite, read by the evaluator's threshold test).
 """
 
@@ -15,13 +15,15 @@ import argparse
 from dataclasses import asdict
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scod_bench.evaluate import load_ground_truth  # noqa: E402
+from scod_bench.evaluate import evaluate, load_ground_truth  # noqa: E402
+from scod_bench.predictions import PredictionWriter  # noqa: E402
 from scod_bench.metrics import OutcomeRule  # noqa: E402
 from scod_bench.tuples import OUTCOMES  # noqa: E402
 
@@ -37,7 +39,14 @@ def split_stats(directory: Path) -> dict:
             q = np.quantile(v, [0.0, 0.1, 0.5, 1.0])
             per[name] = {"n": int(len(v)), "min": float(q[0]), "p10": float(q[1]), "median": float(q[2]),
                          "max": float(q[3]), "median_px": float(q[2] * h * w)}
-    return {"split": gt.manifest["split"], "size": len(gt.ids), "resolution": [h, w], "coverage": per}
+    with tempfile.TemporaryDirectory() as tmp:
+        with PredictionWriter(Path(tmp) / "gt.jsonl") as wr:
+            for i, tid in enumerate(gt.ids):
+                wr.add(tid, gt.mask(i, 0), gt.mask(i, 1), swapped=(gt.mask(i, 1), gt.mask(i, 0)))
+        report = evaluate(Path(tmp) / "gt.jsonl", gt)
+    gt_scores = {k: m["value"] for k, m in report["metrics"].items()}
+    return {"split": gt.manifest["split"], "size": len(gt.ids), "resolution": [h, w], "coverage": per,
+            "ground_truth_as_predictions": gt_scores}
 
 
 def main() -> int:
@@ -57,6 +66,9 @@ def main() -> int:
         for name, v in s["coverage"].items():
             print(f"{s['split']:<16}{name:<11}{v['n']:>5}{v['min']:>9.4f}{v['p10']:>9.4f}{v['median']:>9.4f}"
                   f"{v['max']:>9.4f}{v['median_px']:>11.0f}")
+    for s in stats:
+        worst = min(s["ground_truth_as_predictions"].values())
+        print(f"{s['split']}: ground truth scored as predictions, lowest metric = {worst}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"rule": asdict(rule),
