@@ -136,6 +136,14 @@ def cmd_download(args) -> int:
     return 0
 
 
+def cmd_publish(args) -> int:
+    from .publish import PublishRequest, publish_split
+
+    where = publish_split(PublishRequest(args.split_dir, args.to, args.endpoint, args.overwrite))
+    print(f"published {args.split_dir} -> {where}")
+    return 0
+
+
 def cmd_demo(args) -> int:
     """One unambiguous SC-experiment of each outcome, as PNG + JSON."""
     from .demo import run_demo
@@ -245,6 +253,17 @@ def build_parser() -> argparse.ArgumentParser:
     dl.add_argument("--endpoint", default=None, help="Hugging Face Hub endpoint (default: $HF_ENDPOINT or the Hub)")
     dl.add_argument("--quiet", action="store_true", help="no progress bar")
     dl.set_defaults(func=cmd_download)
+
+    pb = sub.add_parser("publish", help="publish a generated split to a mirror directory or the Hugging Face Hub",
+                        description="Verify SPLIT_DIR against its manifest, then copy it to "
+                                    "TO/<version>/<size>/<split>/ (a directory that any static web server turns "
+                                    "into a download mirror) or upload it to hf://OWNER/NAME on the branch named "
+                                    "after the dataset version ($HF_TOKEN or the Hub login authenticates).")
+    pb.add_argument("split_dir", type=Path, help="a complete split directory (manifest.json, README.md, data/)")
+    pb.add_argument("--to", required=True, help="mirror root directory or hf://OWNER/NAME")
+    pb.add_argument("--endpoint", default=None, help="Hugging Face Hub endpoint (default: $HF_ENDPOINT or the Hub)")
+    pb.add_argument("--overwrite", action="store_true", help="replace a different split already at the destination")
+    pb.set_defaults(func=cmd_publish)
 
     ev = sub.add_parser("evaluate", help="score a predictions file (JSONL, COCO RLE masks) against a split",
                         description="Score predictions with the standard protocol: movable-object IoU, immovable "

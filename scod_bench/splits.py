@@ -23,9 +23,13 @@ KINDS = ("procedural", "sc-experiment")
 
 
 def splits_dir() -> Path:
-    """Where split specs live: ``$SCOD_SPLITS_DIR`` or the repository's ``splits/``."""
+    """Where split specs live: ``$SCOD_SPLITS_DIR``, else the repository's ``splits/`` (source checkout or
+    editable install), else the copy shipped in the wheel (``scod_bench/split_specs``)."""
     env = os.environ.get("SCOD_SPLITS_DIR")
-    return Path(env) if env else Path(__file__).resolve().parents[1] / "splits"
+    if env:
+        return Path(env)
+    repo = Path(__file__).resolve().parents[1] / "splits"
+    return repo if repo.is_dir() else Path(__file__).resolve().parent / "split_specs"
 
 
 @dataclass(frozen=True)

@@ -97,3 +97,27 @@ def test_offline_hub_source_suggests_generate(tmp_path):
                        env={**__import__("os").environ, "HF_HUB_OFFLINE": "1"})
     assert r.returncode == 2
     assert "scod-bench generate --split test-id" in r.stderr
+
+
+def test_published_directory_is_a_download_mirror(generated_split, tmp_path):
+    """publish copies a split to <root>/<version>/<size>/<split>; download from it verifies."""
+    from scod_bench.publish import PublishRequest, publish_split
+
+    mirror = tmp_path / "mirror"
+    where = publish_split(PublishRequest(generated_split, str(mirror)))
+    assert where.endswith("v1/mini/test-id")
+    assert publish_split(PublishRequest(generated_split, str(mirror))) == where  # idempotent
+    res = download_split(_req(tmp_path / "dl", str(mirror)), progress=False)
+    assert res["files"] == 2
+
+
+def test_publish_refuses_a_corrupt_split_and_writes_nothing(generated_split, tmp_path):
+    from scod_bench.publish import PublishError, PublishRequest, publish_split
+
+    copy = tmp_path / "split"
+    shutil.copytree(generated_split, copy)
+    shard = sorted((copy / "data").glob("*.parquet"))[0]
+    shard.write_bytes(shard.read_bytes()[:-10])
+    with pytest.raises(PublishError, match="truncated or corrupt"):
+        publish_split(PublishRequest(copy, str(tmp_path / "mirror")))
+    assert not (tmp_path / "mirror").exists()
