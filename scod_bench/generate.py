@@ -4,14 +4,19 @@ Tuple *i* of a split is a pure function of (version, split, i) (``splits.plan_tu
 its scene, its target outcome and the seeds of its attempts. Attempts are drawn
 until one has the target outcome (and is unambiguous where the spec excludes
 ambiguous tuples): stratification by rejection, deterministic in the index.
-Shard *j* holds indices [j*S, (j+1)*S); a shard file exists only once complete,
-so a killed run resumes by regenerating the missing shards.
+Shard *j* holds indices [j*S, (j+1)*S); a shard file exists only once complete.
+Until then every finished row is kept in ``DIR/.rows/<index>.json`` (``RowCache``),
+so a killed run resumes with the tuples it had not finished yet, and writes the
+same bytes as an uninterrupted run.
 """
 
 from __future__ import annotations
 
+import base64
+import json
 import math
 import multiprocessing as mp
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -105,6 +110,45 @@ def _make_row_task(args) -> dict:
     return make_row(*args)
 
 
+class RowCache:
+    """Finished rows of incomplete shards: ``DIR/.rows/<index, 6 digits>.json`` (bytes as base64),
+    each written to a temporary name and renamed; dropped once their shard is written."""
+
+    def __init__(self, out: Path):
+        self.dir = out / ".rows"
+
+    def _path(self, index: int) -> Path:
+        return self.dir / f"{index:06d}.json"
+
+    def has(self, index: int) -> bool:
+        return self._path(index).is_file()
+
+    def save(self, index: int, row: dict) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        tmp = self.dir / f".{index:06d}.{os.getpid()}.tmp"
+        tmp.write_text(json.dumps(row, default=_encode_bytes))
+        os.replace(tmp, self._path(index))
+
+    def load(self, index: int) -> dict:
+        return json.loads(self._path(index).read_text(), object_hook=_decode_bytes)
+
+    def drop(self, indices: range) -> None:
+        for k in indices:
+            self._path(k).unlink(missing_ok=True)
+        if self.dir.is_dir() and not any(self.dir.iterdir()):
+            self.dir.rmdir()
+
+
+def _encode_bytes(obj):
+    if isinstance(obj, bytes):
+        return {"__b64__": base64.b64encode(obj).decode("ascii")}
+    raise TypeError(f"row value of type {type(obj).__name__} is not JSON-serialisable")
+
+
+def _decode_bytes(d: dict):
+    return base64.b64decode(d["__b64__"]) if set(d) == {"__b64__"} else d
+
+
 def pending_shards(req: GenerateRequest) -> list[int]:
     from .dataset_writer import shard_name
 
@@ -147,9 +191,12 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
         raise ScodError("--workers must be >= 1")
     _check_layout(req)
     todo = pending_shards(req)
-    indices = [k for j in todo for k in _shard_range(req, j)]
+    cache = RowCache(req.out)
+    cached = {k for j in todo for k in _shard_range(req, j) if cache.has(k)}
+    indices = [k for j in todo for k in _shard_range(req, j) if k not in cached]
     mcap_dir = req.out / "mcap" if req.record_mcap else None
-    bar = tqdm(total=len(indices), unit="tuple", desc=req.spec.dataset_id, disable=not progress, file=sys.stderr)
+    bar = tqdm(total=len(indices) + len(cached), initial=len(cached), unit="tuple", desc=req.spec.dataset_id,
+               disable=not progress, file=sys.stderr)
     pool = None
     if req.workers > 1 and len(indices) > 1:
         pool = mp.get_context("spawn").Pool(min(req.workers, len(indices)))
@@ -159,15 +206,21 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     try:
         for j in todo:
             rows = []
-            for _ in _shard_range(req, j):
-                rows.append(next(rows_iter))
+            for k in _shard_range(req, j):
+                if k in cached:
+                    rows.append(cache.load(k))
+                    continue
+                row = next(rows_iter)
+                cache.save(k, row)
+                rows.append(row)
                 bar.update(1)
             write_shard(rows, req.out / "data" / shard_name(req.spec.name, j, req.n_shards))
+            cache.drop(_shard_range(req, j))
     finally:
         if pool is not None:
             pool.terminate()
         bar.close()
-    return finalize(req)
+    return dict(finalize(req), generated=len(indices), reused_rows=len(cached))
 
 
 def finalize(req: GenerateRequest) -> dict:
