@@ -139,7 +139,10 @@ def cmd_download(args) -> int:
 def cmd_publish(args) -> int:
     from .publish import PublishRequest, publish_split
 
-    where = publish_split(PublishRequest(args.split_dir, args.to, args.endpoint, args.overwrite))
+    if (args.to is None) == (args.repo_id is None):
+        raise ScodError("give exactly one of --to DIR|hf://OWNER/NAME and --repo-id OWNER/NAME")
+    to = args.to or f"hf://{args.repo_id}"
+    where = publish_split(PublishRequest(args.split_dir, to, args.endpoint, args.overwrite, args.version))
     print(f"published {args.split_dir} -> {where}")
     return 0
 
@@ -257,10 +260,13 @@ def build_parser() -> argparse.ArgumentParser:
     pb = sub.add_parser("publish", help="publish a generated split to a mirror directory or the Hugging Face Hub",
                         description="Verify SPLIT_DIR against its manifest, then copy it to "
                                     "TO/<version>/<size>/<split>/ (a directory that any static web server turns "
-                                    "into a download mirror) or upload it to hf://OWNER/NAME on the branch named "
-                                    "after the dataset version ($HF_TOKEN or the Hub login authenticates).")
+                                    "into a download mirror) or upload it to hf://OWNER/NAME and move the tag named "
+                                    "after the dataset version to that commit ($HF_TOKEN or the Hub login "
+                                    "authenticates).")
     pb.add_argument("split_dir", type=Path, help="a complete split directory (manifest.json, README.md, data/)")
-    pb.add_argument("--to", required=True, help="mirror root directory or hf://OWNER/NAME")
+    pb.add_argument("--to", default=None, help="mirror root directory or hf://OWNER/NAME")
+    pb.add_argument("--repo-id", default=None, help="Hub dataset repo OWNER/NAME (same as --to hf://OWNER/NAME)")
+    pb.add_argument("--version", default=None, help="refuse unless the split is this dataset version, e.g. v1")
     pb.add_argument("--endpoint", default=None, help="Hugging Face Hub endpoint (default: $HF_ENDPOINT or the Hub)")
     pb.add_argument("--overwrite", action="store_true", help="replace a different split already at the destination")
     pb.set_defaults(func=cmd_publish)

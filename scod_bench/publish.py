@@ -4,8 +4,9 @@ Destinations (``--to``):
 
 * a local directory ROOT: the split is copied to ``ROOT/<version>/<size>/<split>/``
   (serve ROOT with any static HTTP server and it is a download mirror);
-* ``hf://OWNER/NAME``: the Hugging Face Hub dataset repo, uploaded to the same
-  path on the branch named after the dataset version (created if missing);
+* ``hf://OWNER/NAME`` (or ``--repo-id OWNER/NAME``): the Hugging Face Hub dataset
+  repo, uploaded to the same path on ``main``; then the tag named after the
+  dataset version (the revision ``download`` pins) is moved to that commit.
   ``endpoint`` or ``$HF_ENDPOINT`` selects another Hub server, the token comes
   from ``$HF_TOKEN`` or the Hub client's login.
 
@@ -39,6 +40,8 @@ class PublishRequest:
     to: str
     endpoint: str | None = None
     overwrite: bool = False
+    version: str | None = None
+    """If given, the split's dataset version must be this one."""
 
 
 def _checked_manifest(split_dir: Path) -> tuple[dict[str, Any], list[Path]]:
@@ -104,11 +107,14 @@ def _publish_hub(req: PublishRequest, manifest: dict[str, Any]) -> str:
     version = manifest["version"]
     try:
         api.create_repo(repo_id, repo_type="dataset", exist_ok=True)
-        api.create_branch(repo_id, branch=version, repo_type="dataset", exist_ok=True)
-        api.upload_folder(folder_path=str(req.split_dir), path_in_repo=relative_root(manifest), repo_id=repo_id,
-                          repo_type="dataset", revision=version,
-                          allow_patterns=["manifest.json", "README.md", "data/*.parquet"],
-                          commit_message=f"scod-bench publish {relative_root(manifest)}")
+        commit = api.upload_folder(folder_path=str(req.split_dir), path_in_repo=relative_root(manifest),
+                                   repo_id=repo_id, repo_type="dataset",
+                                   allow_patterns=["manifest.json", "README.md", "data/*.parquet"],
+                                   commit_message=f"scod-bench publish {relative_root(manifest)}")
+        if version in {t.name for t in api.list_repo_refs(repo_id, repo_type="dataset").tags}:
+            api.delete_tag(repo_id, tag=version, repo_type="dataset")
+        api.create_tag(repo_id, tag=version, revision=commit.oid, repo_type="dataset",
+                       tag_message=f"scod-bench {version}: {relative_root(manifest)} and earlier splits")
     except Exception as exc:  # the Hub client raises many types (HTTP, auth, offline)
         raise PublishError(f"upload to {req.to} failed: {exc}") from exc
     return f"{req.to}@{version}/{relative_root(manifest)}"
@@ -118,6 +124,8 @@ def publish_split(req: PublishRequest) -> str:
     """Verify and publish; returns where the split now is."""
     req = replace(req, split_dir=Path(req.split_dir).resolve())
     manifest, files = _checked_manifest(req.split_dir)
+    if req.version is not None and manifest["version"] != req.version:
+        raise PublishError(f"{req.split_dir} is dataset version {manifest['version']}, not --version {req.version}")
     if req.to.startswith("hf://"):
         return _publish_hub(req, manifest)
     if "://" in req.to:
