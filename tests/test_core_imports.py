@@ -22,3 +22,13 @@ def test_core_dependencies_import_together():
     code = "import datasets, pyarrow, pycocotools.mask, cv2, numpy; print(datasets.__version__)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
+
+
+def test_model_training_and_prediction_do_not_import_the_simulator():
+    mods = ["scod_bench.models", "scod_bench.models.naive", "scod_bench.models.flownet_s", "scod_bench.models.raft",
+            "scod_bench.train", "scod_bench.predict"]
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in mods)
+            + "print(','.join(m for m in ('sapien', 'mani_skill', 'gymnasium') if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == ""

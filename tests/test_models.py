@@ -1,0 +1,169 @@
+"""Mask-model API and baselines: shapes, learning, checkpoints, user models, predict -> evaluate, resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from scod_bench.evaluate import evaluate
+from scod_bench.models import build_model, list_models
+from scod_bench.models.base import final_logits
+from scod_bench.predict import write_predictions
+from scod_bench.predictions import load_schema
+from scod_bench.torch_dataset import SCODDataset
+from scod_bench.train import TrainRequest, load_model, model_checkpoint, train
+
+PARAMS = {"flownet-s": (38.0e6, 39.5e6), "flownet-s-small": (2.2e6, 2.6e6), "raft": (5.0e6, 5.5e6),
+          "raft-small": (0.9e6, 1.1e6), "naive": (0, 0)}
+USER_MODEL = '''
+from dataclasses import dataclass
+import torch
+from torch import nn
+from scod_bench.models.base import MaskModel
+
+class TinyNet(MaskModel):
+    @dataclass
+    class Config:
+        width: int = 4
+
+    def __init__(self, cfg):
+        super().__init__(cfg)
+        self.net = nn.Sequential(nn.Conv2d(6, cfg.width, 3, padding=1), nn.ReLU(), nn.Conv2d(cfg.width, 2, 1))
+
+    def forward(self, obs1, obs2):
+        return self.net(torch.cat([obs1, obs2], 1))
+'''
+
+
+@pytest.fixture(scope="module")
+def batch(generated_split):
+    ds = SCODDataset(generated_split)
+    items = [ds[i] for i in range(len(ds))]
+    return (torch.stack([it["obs1"] for it in items]), torch.stack([it["obs2"] for it in items]),
+            torch.stack([it["masks"] for it in items]))
+
+
+def test_every_baseline_is_registered():
+    assert set(PARAMS) <= set(list_models())
+
+
+@pytest.mark.parametrize("name", sorted(PARAMS))
+def test_forward_on_a_128_batch_gives_two_full_resolution_logit_maps(name, batch):
+    model = build_model(name).eval()
+    lo, hi = PARAMS[name]
+    assert lo <= sum(p.numel() for p in model.parameters()) <= hi
+    with torch.no_grad():
+        out = model(batch[0][:2], batch[1][:2])
+    assert final_logits(out).shape == (2, 2, 128, 128)
+
+
+@pytest.mark.parametrize("name, overrides, lr", [("flownet-s-small", {}, 1e-3), ("raft-small", {"iters": 3}, 1e-3)])
+def test_a_few_steps_on_a_fixed_batch_reduce_the_loss(name, overrides, lr, batch):
+    torch.manual_seed(0)
+    model = build_model(name, overrides).train()
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    obs1, obs2, masks = batch
+    losses = []
+    for _ in range(15):
+        loss = model.loss(model(obs1, obs2), masks)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert losses[-1] < 0.7 * losses[0], losses
+
+
+def test_checkpoint_round_trips_weights_and_config(tmp_path, batch):
+    torch.manual_seed(1)
+    model = build_model("raft-small", {"iters": 2}).eval()
+    torch.save(model_checkpoint("raft-small", model, 7), tmp_path / "m.pt")
+    loaded, name = load_model(None, tmp_path / "m.pt")
+    assert name == "raft-small" and loaded.cfg.iters == 2
+    with torch.no_grad():
+        assert torch.equal(final_logits(model(batch[0], batch[1])), final_logits(loaded.eval()(batch[0], batch[1])))
+
+
+def test_a_checkpoint_for_another_model_is_refused(tmp_path):
+    from scod_bench.errors import ConfigError
+
+    torch.save(model_checkpoint("naive", build_model("naive"), 0), tmp_path / "m.pt")
+    with pytest.raises(ConfigError, match="is for model 'naive', not --model 'raft'"):
+        load_model("raft", tmp_path / "m.pt")
+
+
+def test_a_model_from_a_user_file_loads_by_path_and_trains(tmp_path, generated_split):
+    f = tmp_path / "my_model.py"
+    f.write_text(USER_MODEL)
+    model = build_model(f"{f}:TinyNet", {"width": 3})
+    assert model.cfg.width == 3
+    res = train(TrainRequest(f"{f}:TinyNet", generated_split, tmp_path / "run",
+                             train_overrides={"steps": 3, "batch_size": 2, "lr": 1e-3}), progress=False)
+    assert res["step"] == 3 and (tmp_path / "run" / "model.pt").exists()
+    loaded, name = load_model(None, tmp_path / "run" / "model.pt")
+    assert name == f"{f}:TinyNet"
+
+
+def test_predictions_validate_against_the_schema_and_the_evaluator_accepts_them(tmp_path, generated_split):
+    import jsonschema
+
+    out = tmp_path / "p.jsonl"
+    torch.manual_seed(0)
+    res = write_predictions(build_model("flownet-s-small"), generated_split, out, swap=True, progress=False)
+    assert res["tuples"] == 4
+    v = jsonschema.Draft202012Validator(load_schema())
+    for line in out.read_text().splitlines():
+        v.validate(json.loads(line))
+    report = evaluate(out, generated_split)
+    assert report["predictions"]["swapped"] and report["metrics"]["accuracy"]["n"] == 4
+
+
+def test_naive_is_fitted_on_val_and_picks_a_threshold(tmp_path, generated_split):
+    res = train(TrainRequest("naive", generated_split, tmp_path / "run", val=generated_split), progress=False)
+    assert 0.0 < res["val"]["tau"] <= 0.3
+    loaded, _ = load_model("naive", tmp_path / "run" / "model.pt")
+    assert float(loaded.tau) == pytest.approx(res["val"]["tau"])
+
+
+def _config(tmp_path):
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"model": {"iters": 2}, "train": {"steps": 8, "batch_size": 2, "checkpoint_every": 2,
+                                                                "log_every": 1, "threads": 1}}))
+    return cfg
+
+
+def _train_cmd(data, out, cfg, *extra):
+    return [sys.executable, "-m", "scod_bench.cli", "train", "--model", "raft-small", "--data", str(data),
+            "--config", str(cfg), "--out", str(out), "--quiet", *extra]
+
+
+def test_a_killed_training_resumes_from_its_last_checkpoint_to_the_same_weights(tmp_path, generated_split):
+    cfg = _config(tmp_path)
+    ref = subprocess.run(_train_cmd(generated_split, tmp_path / "ref", cfg), capture_output=True, text=True,
+                         timeout=600)
+    assert ref.returncode == 0, ref.stderr
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(_train_cmd(generated_split, out, cfg), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    target = out / "checkpoints" / "step-0000004.pt"
+    deadline = time.time() + 300
+    while not target.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert target.exists() and not (out / "model.pt").exists()
+    again = subprocess.run(_train_cmd(generated_split, out, cfg), capture_output=True, text=True, timeout=600)
+    assert again.returncode == 2 and "pass --resume" in again.stderr
+    resumed = subprocess.run(_train_cmd(generated_split, out, cfg, "--resume"), capture_output=True, text=True,
+                             timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    steps = [json.loads(x)["step"] for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert steps == list(range(1, 9))
+    a = torch.load(tmp_path / "ref" / "model.pt", weights_only=True)["state_dict"]
+    b = torch.load(out / "model.pt", weights_only=True)["state_dict"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
