@@ -104,22 +104,15 @@ def test_recording_mcap_logs_leaves_the_data_unchanged(reference, tmp_path):
 
 
 def test_a_kill_inside_a_shard_keeps_finished_tuples_and_resumes_byte_identically(reference, tmp_path):
-    import os
-    import signal
-    import subprocess
     import sys
-    import time
+
+    from killing import kill_when_exists
 
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "scod_bench.cli", "generate", "--split", "test-id", "--size", str(N),
            "--shard-size", str(SHARD), "--out", str(out), "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     first_row = out / ".rows" / "000000.json"
-    deadline = time.time() + 300
-    while not first_row.exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    kill_when_exists(cmd, first_row)
     assert first_row.exists() and not list((out / "data").glob("*.parquet"))  # killed inside shard 0
     result = generate_split(_req(out), progress=False)
     assert result["reused_rows"] == 1 and result["generated"] == N - 1

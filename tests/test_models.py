@@ -1,15 +1,12 @@
 """Mask-model API and baselines: shapes, learning, checkpoints, user models, predict -> evaluate, resume."""
 
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
-from pathlib import Path
 
 import pytest
 import torch
+from killing import kill_when_exists
 
 from scod_bench.evaluate import evaluate
 from scod_bench.models import build_model, list_models
@@ -148,14 +145,8 @@ def test_a_killed_training_resumes_from_its_last_checkpoint_to_the_same_weights(
                          timeout=600)
     assert ref.returncode == 0, ref.stderr
     out = tmp_path / "killed"
-    proc = subprocess.Popen(_train_cmd(generated_split, out, cfg), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
     target = out / "checkpoints" / "step-0000004.pt"
-    deadline = time.time() + 300
-    while not target.exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    kill_when_exists(_train_cmd(generated_split, out, cfg), target)
     assert target.exists() and not (out / "model.pt").exists()
     again = subprocess.run(_train_cmd(generated_split, out, cfg), capture_output=True, text=True, timeout=600)
     assert again.returncode == 2 and "pass --resume" in again.stderr

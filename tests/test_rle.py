@@ -70,3 +70,4 @@ def test_rle_of_the_wrong_size_is_rejected():
     r = rle.encode(np.zeros((64, 64), bool))
     with pytest.raises(rle.RLEError, match="64x64 does not match the image size 128x128"):
         rle.decode(r, (128, 128))
+

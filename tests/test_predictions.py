@@ -1,0 +1,34 @@
+"""Predictions lines: any input either parses to masks of the right size or raises a PredictionError naming the line."""
+
+import json
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from scod_bench.predictions import PredictionError, parse_line
+
+
+json_values = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=8),
+                           lambda kids: st.lists(kids, max_size=3) | st.dictionaries(st.text(max_size=8), kids,
+                                                                                      max_size=4), max_leaves=12)
+
+
+@given(st.dictionaries(st.sampled_from(["id", "mask1", "mask2", "outcome", "swapped", "extra"]), json_values,
+                       max_size=5))
+@settings(max_examples=300, deadline=None)
+def test_any_json_object_line_parses_or_raises_a_prediction_error(obj):
+    try:
+        p = parse_line(json.dumps(obj), 1, (4, 4))
+    except PredictionError as exc:
+        assert str(exc).startswith("line 1")
+        return
+    assert p.pair.mask1.shape == (4, 4) and p.pair.mask2.shape == (4, 4)
+
+
+@given(st.binary(max_size=60))
+@settings(max_examples=300, deadline=None)
+def test_any_bytes_line_parses_or_raises_a_prediction_error(raw):
+    try:
+        parse_line(raw, 3, (4, 4))
+    except PredictionError as exc:
+        assert str(exc).startswith("line 3")
