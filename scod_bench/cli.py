@@ -172,6 +172,15 @@ def cmd_predict(args) -> int:
     return 0
 
 
+def cmd_show(args) -> int:
+    from .show import ShowRequest, show
+
+    h, w = show(ShowRequest(args.data, args.out, args.predictions, tuple(args.ids) if args.ids else None,
+                            args.sample, args.seed, args.scale))
+    print(f"wrote {args.out} ({w}x{h} px)")
+    return 0
+
+
 def cmd_demo(args) -> int:
     """One unambiguous SC-experiment of each outcome, as PNG + JSON."""
     from .demo import run_demo
@@ -366,6 +375,18 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     pr.add_argument("--quiet", action="store_true", help="no progress bar")
     pr.set_defaults(func=cmd_predict)
+
+    sh = sub.add_parser("show", help="draw a grid of tuples (images, true and predicted masks) as a PNG",
+                        description="One row per tuple: obs1, obs2, the true masks over them and, with "
+                                    "--predictions, the predicted masks, the predicted outcome and the IoU.")
+    sh.add_argument("--data", type=Path, required=True, help="split directory")
+    sh.add_argument("--predictions", type=Path, default=None, help="predictions .jsonl for the same split")
+    sh.add_argument("--ids", nargs="+", default=None, help="tuple ids to show (default: a sample)")
+    sh.add_argument("--sample", type=int, default=6, help="rows when --ids is not given, balanced over outcomes (default: 6)")
+    sh.add_argument("--seed", type=int, default=0, help="sampling seed (default: 0)")
+    sh.add_argument("--scale", type=int, default=2, help="pixel scale of each image (default: 2)")
+    sh.add_argument("--out", type=Path, required=True, help="PNG to write")
+    sh.set_defaults(func=cmd_show)
 
     d = sub.add_parser("demo", help="the embedded default: one SC-experiment of each outcome")
     d.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory (default: out/demo)")

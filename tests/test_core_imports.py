@@ -6,7 +6,7 @@ import sys
 PURE_MODULES = ["scod_bench.catalogue", "scod_bench.sim.layout", "scod_bench.sim.start", "scod_bench.sim.state",
                 "scod_bench.label", "scod_bench.tuple_io", "scod_bench.tuples", "scod_bench.seeding", "scod_bench.cli",
                 "scod_bench.rle", "scod_bench.metrics", "scod_bench.predictions", "scod_bench.evaluate",
-                "scod_bench.leaderboard", "scod_bench.download"]
+                "scod_bench.leaderboard", "scod_bench.download", "scod_bench.show", "scod_bench.publish"]
 
 
 def test_pure_modules_do_not_import_the_simulator():
