@@ -14,7 +14,7 @@ from .tuples import SCTuple
 DEMO_SCENE_SEEDS = range(0, 8)
 
 
-def _add_scene_args(p: argparse.ArgumentParser) -> None:
+def _add_scene_args(p: argparse.ArgumentParser, out_help: str = "output directory (must not exist)") -> None:
     p.add_argument("--scene-family", default="apartment", help="scene family id (default: apartment)")
     p.add_argument("--scene-seed", type=int, default=0, help="layout seed within the family (default: 0)")
     p.add_argument("--object-set", default="set-a", help="object set id (default: set-a)")
@@ -24,7 +24,7 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resolution", type=int, default=128, help="image size in pixels, 128 or 256 (default: 128)")
     p.add_argument("--render-device", choices=["cpu", "gpu"], default="cpu",
                    help="render on the CPU (lavapipe, default) or on a GPU when one is present")
-    p.add_argument("--out", type=Path, required=True, help="output directory (must not exist)")
+    p.add_argument("--out", type=Path, required=True, help=out_help)
 
 
 def _configs(args):
@@ -178,6 +178,38 @@ def cmd_show(args) -> int:
     h, w = show(ShowRequest(args.data, args.out, args.predictions, tuple(args.ids) if args.ids else None,
                             args.sample, args.seed, args.scale))
     print(f"wrote {args.out} ({w}x{h} px)")
+    return 0
+
+
+def cmd_map(args) -> int:
+    from .immovable_map import MapConfig, ModelClassifier, config_meta, oracle, run_map, write_map
+    from .sim.layout import build_layout
+    from .sim.session import SimSession
+    from .versions import software_versions
+
+    if args.oracle == (args.model is not None or args.checkpoint is not None):
+        raise ScodError("give either --oracle or --model/--checkpoint")
+    scene, exp_cfg = _configs(args)
+    cfg = MapConfig(args.grid, args.headings, args.experiments, args.seed)
+    if args.oracle:
+        classify, predictor = oracle, "oracle (exact labeller)"
+    else:
+        from .train import load_model
+
+        model, name = load_model(args.model, args.checkpoint)
+        classify, predictor = ModelClassifier(model), name
+    layout = build_layout(scene)
+    session = SimSession(layout, exp_cfg.camera, _backend(args))
+    try:
+        points = run_map(session, layout, cfg, classify, exp_cfg)
+    finally:
+        session.close()
+    meta = {"scene": f"{scene.family}/{scene.scene_seed}", "predictor": predictor, "config": config_meta(cfg),
+            "dofs": list(exp_cfg.actions.dofs), "software": software_versions()}
+    score = write_map(args.out, layout, points, meta)
+    auc = "n/a" if score["auroc"] is None else f"{score['auroc']:.3f}"
+    print(f"{args.out}: {score['poses']} poses ({score['immovable_in_reach']} with an immovable object in reach); "
+          f"AUROC {auc}, accuracy {score['accuracy']:.3f}; map.png, map.csv, map.json")
     return 0
 
 
@@ -375,6 +407,20 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     pr.add_argument("--quiet", action="store_true", help="no progress bar")
     pr.set_defaults(func=cmd_predict)
+
+    mp = sub.add_parser("map", help="map P(different) over a home: immovable objects vs free space",
+                        description="Place Fetch at every free grid position (and headings) of a procedural home, "
+                                    "play K SC-experiments per pose, classify them (exact labeller or a model) and "
+                                    "plot P(different) per position; scored (AUROC, accuracy) against the "
+                                    "geometric truth 'an immovable object lies in the swept reach'.")
+    _add_scene_args(mp, out_help="output directory (map.png, map.csv, map.json; overwritten)")
+    mp.add_argument("--grid", type=float, default=0.5, help="grid step, m (default: 0.5)")
+    mp.add_argument("--headings", type=int, default=4, help="base yaws per position (default: 4)")
+    mp.add_argument("--experiments", type=int, default=3, help="SC-experiments per pose (default: 3)")
+    mp.add_argument("--oracle", action="store_true", help="classify with the exact labeller")
+    mp.add_argument("--model", default=None, help="classify with this model (name or FILE.py:Class)")
+    mp.add_argument("--checkpoint", type=Path, default=None, help="the model's weights (RUN_DIR/model.pt)")
+    mp.set_defaults(func=cmd_map)
 
     sh = sub.add_parser("show", help="draw a grid of tuples (images, true and predicted masks) as a PNG",
                         description="One row per tuple: obs1, obs2, the true masks over them and, with "
