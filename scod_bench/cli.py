@@ -415,7 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "geometric truth 'an immovable object lies in the swept reach'.")
     _add_scene_args(mp, out_help="output directory (map.png, map.csv, map.json; overwritten)")
     mp.add_argument("--grid", type=float, default=0.5, help="grid step, m (default: 0.5)")
-    mp.add_argument("--headings", type=int, default=4, help="base yaws per position (default: 4)")
+    mp.add_argument("--headings", type=int, default=8, help="base yaws per position (default: 8)")
     mp.add_argument("--experiments", type=int, default=3, help="SC-experiments per pose (default: 3)")
     mp.add_argument("--oracle", action="store_true", help="classify with the exact labeller")
     mp.add_argument("--model", default=None, help="classify with this model (name or FILE.py:Class)")

@@ -47,8 +47,9 @@ class MapConfig:
 
     grid_step: float = 0.5
     """Grid spacing (m); positions are cell centres inside rooms."""
-    headings: int = 4
-    """Base yaws per position: k * 2 pi / headings."""
+    headings: int = 8
+    """Base yaws per position: k * 2 pi / headings. A pan sweep meets a wall only at an oblique angle
+    (straight ahead it keeps its distance), so several headings per position are needed."""
     experiments: int = 3
     """SC-experiments per pose."""
     seed: int = 0
@@ -274,7 +275,8 @@ def plot_map(layout: HomeLayout, points: Sequence[MapPoint], title: str) -> byte
                        Line2D([], [], color="#d7ccc8", lw=6, label="furniture (on legs)"),
                        Line2D([], [], marker="o", color="w", markerfacecolor="#42a5f5", ms=8, label="movable object"),
                        Line2D([], [], marker="o", color="w", markerfacecolor="#888888", markeredgecolor="#c62828",
-                              ms=8, label="robot position")], loc="upper right", fontsize=7, framealpha=0.9)
+                              ms=8, label="robot position")], loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3,
+              fontsize=7, frameon=False)
     x0, y0, x1, y1 = layout.extent
     ax.set_xlim(x0 - 0.2, x1 + 0.2)
     ax.set_ylim(y0 - 0.2, y1 + 0.2)
