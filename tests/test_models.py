@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -158,3 +159,16 @@ def test_a_killed_training_resumes_from_its_last_checkpoint_to_the_same_weights(
     a = torch.load(tmp_path / "ref" / "model.pt", weights_only=True)["state_dict"]
     b = torch.load(out / "model.pt", weights_only=True)["state_dict"]
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "baselines" / "configs").glob("*.json")),
+                         ids=lambda p: p.stem)
+def test_shipped_baseline_configs_are_valid(path):
+    from scod_bench.models import make_config, resolve
+    from scod_bench.train import make_train_config, read_config_file
+
+    name = path.stem.removesuffix("-cpu")
+    model_over, train_over = read_config_file(path)
+    cls, preset = resolve(name)
+    make_config(cls, preset, model_over)
+    make_train_config(cls, train_over)
