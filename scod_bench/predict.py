@@ -70,6 +70,8 @@ def predict(req: PredictRequest, progress: bool = True) -> dict[str, Any]:
 
     if req.threads:
         torch.set_num_threads(req.threads)
+    if req.device == "cpu":
+        torch.set_flush_denormal(True)  # subnormal activations slow CPU convolutions (see train.py)
     model, name = load_model(req.model, req.checkpoint)
     return dict(write_predictions(model, req.data, req.out, req.device, req.batch_size, req.swap, progress),
                 model=name)

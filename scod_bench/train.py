@@ -254,6 +254,10 @@ def train(req: TrainRequest, progress: bool = True) -> dict[str, Any]:
     model = cls(make_config(cls, preset, req.model_overrides)).to(req.device)
     if tcfg.threads:
         torch.set_num_threads(tcfg.threads)
+    if req.device == "cpu":
+        # trained RAFT weights drive activations into subnormal floats, which made CPU steps 1.6-1.8x
+        # slower (measured on raft-small at step 200); flushing them to zero removes that
+        torch.set_flush_denormal(True)
     out = Path(req.out)
     record, software = _run_record(req, model, tcfg)
     existing = _checkpoints(out)
