@@ -66,12 +66,11 @@ def write_predictions(model, data: Path, out: Path, device: str = "cpu", batch_s
 def predict(req: PredictRequest, progress: bool = True) -> dict[str, Any]:
     import torch
 
-    from .train import load_model
+    from .train import flush_denormals, load_model
 
     if req.threads:
         torch.set_num_threads(req.threads)
-    if req.device == "cpu":
-        torch.set_flush_denormal(True)  # subnormal activations slow CPU convolutions (see train.py)
     model, name = load_model(req.model, req.checkpoint)
-    return dict(write_predictions(model, req.data, req.out, req.device, req.batch_size, req.swap, progress),
-                model=name)
+    with flush_denormals(req.device == "cpu"):  # subnormal activations slow CPU convolutions
+        res = write_predictions(model, req.data, req.out, req.device, req.batch_size, req.swap, progress)
+    return dict(res, model=name)

@@ -23,6 +23,7 @@ import os
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -243,10 +244,8 @@ def _trim_log(out: Path, step: int) -> None:
 def train(req: TrainRequest, progress: bool = True) -> dict[str, Any]:
     """Train (or fit) ``req.model``; returns {"step", "loss", "val", "model_path"}."""
     import torch
-    from tqdm import tqdm
 
     from .models import make_config, resolve
-    from .torch_dataset import SCODDataset
 
     cls, preset = resolve(req.model)
     tcfg = make_train_config(cls, req.train_overrides)
@@ -254,10 +253,36 @@ def train(req: TrainRequest, progress: bool = True) -> dict[str, Any]:
     model = cls(make_config(cls, preset, req.model_overrides)).to(req.device)
     if tcfg.threads:
         torch.set_num_threads(tcfg.threads)
-    if req.device == "cpu":
-        # trained RAFT weights drive activations into subnormal floats, which made CPU steps 1.6-1.8x
-        # slower (measured on raft-small at step 200); flushing them to zero removes that
-        torch.set_flush_denormal(True)
+    with flush_denormals(req.device == "cpu"):
+        return _train(req, cls, preset, tcfg, model, progress)
+
+
+@contextmanager
+def flush_denormals(enabled: bool):
+    """Flush subnormal floats to zero inside the block (CPU), restoring IEEE behaviour after it.
+
+    Trained RAFT weights drive activations into subnormal floats, which made CPU steps 1.6-1.8x
+    slower (measured on raft-small at step 200). The processor flag is global: it must not leak
+    into the caller (libraries such as hypothesis refuse to run with it set).
+    """
+    import torch
+
+    if not enabled:
+        yield
+        return
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
+
+
+def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: bool) -> dict[str, Any]:
+    import torch
+    from tqdm import tqdm
+
+    from .torch_dataset import SCODDataset
+
     out = Path(req.out)
     record, software = _run_record(req, model, tcfg)
     existing = _checkpoints(out)

@@ -172,3 +172,15 @@ def test_shipped_baseline_configs_are_valid(path):
     cls, preset = resolve(name)
     make_config(cls, preset, model_over)
     make_train_config(cls, train_over)
+
+
+def test_training_and_prediction_leave_subnormal_floats_on(tmp_path, generated_split):
+    """CPU runs flush subnormals for speed inside train/predict only; the global flag is restored."""
+    from scod_bench.predict import PredictRequest, predict
+
+    train(TrainRequest("raft-small", generated_split, tmp_path / "run", model_overrides={"iters": 1},
+                       train_overrides={"steps": 1, "batch_size": 2}), progress=False)
+    assert torch.tensor(1e-40) != 0
+    predict(PredictRequest(None, tmp_path / "run" / "model.pt", generated_split, tmp_path / "p.jsonl"),
+            progress=False)
+    assert torch.tensor(1e-40) != 0
