@@ -270,6 +270,8 @@ def flush_denormals(enabled: bool):
     if not enabled:
         yield
         return
+    for t in (np.float32, np.float64):  # numpy caches these; computed under the flag they warn
+        np.finfo(t).smallest_subnormal
     torch.set_flush_denormal(True)
     try:
         yield
