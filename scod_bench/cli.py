@@ -236,12 +236,12 @@ def cmd_doctor(args) -> int:
 
 def cmd_evaluate(args) -> int:
     from .evaluate import EvalConfig, evaluate, format_report
-    from .leaderboard import write_text_atomic
+    from .atomic import write_atomic
 
     report = evaluate(args.predictions, args.data, EvalConfig(verify_files=not args.no_verify))
     print(format_report(report))
     if args.json:
-        write_text_atomic(args.json, json.dumps(report, indent=1) + "\n")
+        write_atomic(args.json, json.dumps(report, indent=1) + "\n")
         print(f"report: {args.json}")
     return 0
 
@@ -261,15 +261,21 @@ def cmd_submit(args) -> int:
 
 
 def cmd_leaderboard(args) -> int:
-    from .leaderboard import load, render, write_text_atomic
+    from .atomic import write_atomic
+    from .leaderboard import load, render
 
     text = render(load(args.leaderboard), args.format, args.sort)
     if args.out:
-        write_text_atomic(args.out, text)
+        write_atomic(args.out, text)
         print(f"wrote {args.out}")
     else:
         sys.stdout.write(text)
     return 0
+
+
+def _add_leaderboard_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--leaderboard", type=Path, default=Path("leaderboard/leaderboard.json"),
+                   help="leaderboard JSON (default: leaderboard/leaderboard.json)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -361,15 +367,13 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--notes", default="", help="free text: training budget, device...")
     sm.add_argument("--official-train", choices=["yes", "no"], default="yes",
                     help="trained only on the official train split? (default: yes)")
-    sm.add_argument("--leaderboard", type=Path, default=Path("leaderboard/leaderboard.json"),
-                    help="leaderboard JSON (default: leaderboard/leaderboard.json)")
+    _add_leaderboard_arg(sm)
     sm.set_defaults(func=cmd_submit)
 
     lb = sub.add_parser("leaderboard", help="render the leaderboard as Markdown, HTML or JSON",
                         description="Render leaderboard.json: one table per test split (and size); Markdown "
                                     "sorted by --sort, HTML sortable by clicking a metric header.")
-    lb.add_argument("--leaderboard", type=Path, default=Path("leaderboard/leaderboard.json"),
-                    help="leaderboard JSON (default: leaderboard/leaderboard.json)")
+    _add_leaderboard_arg(lb)
     lb.add_argument("--format", choices=["md", "html", "json"], default="md", help="default: md")
     lb.add_argument("--sort", choices=["movable_iou", "immovable_accuracy", "free_space_accuracy"],
                     default="movable_iou", help="Markdown sort key (default: movable_iou)")

@@ -18,6 +18,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from .atomic import write_atomic
 from .png import encode_png
 from .tuples import OUTCOMES, SCTuple
 
@@ -130,12 +131,6 @@ def outcome_counts(paths: list[Path]) -> dict[str, int]:
     return counts
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_manifest(out: Path, spec, size_name: str, n_tuples: int, files: list[Path], counts: dict[str, int],
                    renderer: dict[str, Any], software: dict[str, Any]) -> Path:
     """``manifest.json`` for a complete split directory."""
@@ -148,7 +143,7 @@ def write_manifest(out: Path, spec, size_name: str, n_tuples: int, files: list[P
         "source": "generated", "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
     }
     path = out / "manifest.json"
-    _atomic_text(path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    write_atomic(path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     return path
 
 
@@ -192,5 +187,5 @@ caches by directory *name*: after regenerating a split into a directory of the s
 {cols}
 """
     path = out / "README.md"
-    _atomic_text(path, text)
+    write_atomic(path, text)
     return path

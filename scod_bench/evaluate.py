@@ -26,6 +26,7 @@ import numpy as np
 from . import __version__
 from .metrics import (DIFFERENT, IDENTICAL, MOVED, BootstrapConfig, OutcomeRule, StratifiedBootstrap,
                       class_recalls, confusion, coverage, iou)
+from .png import decode_mask
 from .predictions import PredictionError, PredictionReader
 from .tuples import OUTCOMES
 
@@ -80,12 +81,6 @@ class GroundTruth:
         return np.unpackbits(self.masks[i, j], count=h * w).reshape(h, w).astype(bool)
 
 
-def _decode_mask(png: bytes) -> np.ndarray:
-    import cv2
-
-    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE) > 0
-
-
 def load_ground_truth(directory: str | Path, verify_files: bool = True) -> GroundTruth:
     """Read labels and factors of the split in ``directory`` (layout of ``dataset_writer``)."""
     import pyarrow.parquet as pq
@@ -121,7 +116,7 @@ def load_ground_truth(directory: str | Path, verify_files: bool = True) -> Groun
         m1 = table.column("mask1").combine_chunks().field("bytes").to_pylist()
         m2 = table.column("mask2").combine_chunks().field("bytes").to_pylist()
         for a, b in zip(m1, m2):
-            ma, mb = _decode_mask(a), _decode_mask(b)
+            ma, mb = decode_mask(a), decode_mask(b)
             shape = shape or ma.shape
             packed.append(np.stack([np.packbits(ma.ravel()), np.packbits(mb.ravel())]))
     if not ids:

@@ -23,13 +23,13 @@ import csv
 import io
 import json
 import math
-import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
+from .atomic import write_atomic
 from .errors import SamplingError
 from .seeding import derive_seed
 from .sim.layout import HomeLayout
@@ -156,12 +156,12 @@ class ModelClassifier:
         import torch
 
         from .metrics import coverage
-        from .models.base import final_logits
+        from .predict import predict_masks
 
         a = torch.from_numpy(t.obs1).permute(2, 0, 1).float().div(255).unsqueeze(0)
         b = torch.from_numpy(t.obs2).permute(2, 0, 1).float().div(255).unsqueeze(0)
         with torch.no_grad():
-            m = (torch.sigmoid(final_logits(self.model(a, b))) > 0.5)[0].numpy()
+            m = predict_masks(self.model, a, b)[0]
         return OUTCOMES[self.rule.classify(coverage(m[0]), coverage(m[1]))]
 
 
@@ -238,12 +238,6 @@ def position_means(points: Sequence[MapPoint]) -> list[tuple[float, float, float
     return [(x, y, float(np.mean(v))) for (x, y), v in sorted(by_xy.items())]
 
 
-def _atomic_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 def plot_map(layout: HomeLayout, points: Sequence[MapPoint], title: str) -> bytes:
     """Top-down PNG: rooms, walls, furniture (solid / on legs), movable objects, one dot per position."""
     import matplotlib
@@ -299,13 +293,13 @@ def write_map(out: Path, layout: HomeLayout, points: Sequence[MapPoint], meta: d
     writer = csv.DictWriter(buf, fieldnames=list(table[0]) if table else ["x", "y", "yaw"])
     writer.writeheader()
     writer.writerows(table)
-    _atomic_bytes(out / "map.csv", buf.getvalue().encode())
+    write_atomic(out / "map.csv", buf.getvalue())
     doc = {**meta, "score": score, "poses": table}
-    _atomic_bytes(out / "map.json", (json.dumps(doc, indent=1) + "\n").encode())
+    write_atomic(out / "map.json", json.dumps(doc, indent=1) + "\n")
     auc = "n/a" if score["auroc"] is None else f"{score['auroc']:.2f}"
     title = (f"{meta.get('scene', '')}: P(different) by position ({meta.get('predictor', '')}); "
              f"AUROC {auc} vs swept-reach truth")
-    _atomic_bytes(out / "map.png", plot_map(layout, points, title))
+    write_atomic(out / "map.png", plot_map(layout, points, title))
     return score
 
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 import datetime as _dt
 import html
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .atomic import write_atomic
 from .errors import ScodError
 from .evaluate import HEADLINE, EvalConfig, evaluate
 
@@ -115,15 +115,6 @@ def load(path: str | Path) -> dict[str, Any]:
     return doc
 
 
-def _write_atomic(path: Path, doc: dict[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        f.write(json.dumps(doc, indent=1) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
 def make_entry(sub: Submission, report: dict[str, Any]) -> dict[str, Any]:
     d, ev = report["dataset"], report["evaluator"]
     return {
@@ -165,7 +156,7 @@ def submit(sub: Submission, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = E
                                            f"(method {old['method']['name']!r}, {old['date']})")
             doc["entries"].append(entry)
             validate(doc)
-            _write_atomic(p, doc)
+            write_atomic(p, json.dumps(doc, indent=1) + "\n", fsync=True)
     except Timeout:
         raise LeaderboardError(f"could not lock {p}.lock within {lock_timeout_s:.0f} s; is another submit stuck?")
     return entry
@@ -297,10 +288,3 @@ def render(doc: dict[str, Any], fmt: str, sort: str = "movable_iou") -> str:
         return json.dumps(doc, indent=1) + "\n"
     raise LeaderboardError(f"--format must be md, html or json, got {fmt!r}")
 
-
-def write_text_atomic(path: str | Path, text: str) -> None:
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, p)

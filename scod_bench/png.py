@@ -19,3 +19,13 @@ def encode_png(img: np.ndarray, bilevel: bool = False) -> bytes:
     if not ok:
         raise ValueError("PNG encoding failed")
     return buf.tobytes()
+
+
+def decode_rgb(png: bytes) -> np.ndarray:
+    """PNG bytes -> H x W x 3 uint8 RGB."""
+    return cv2.cvtColor(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+def decode_mask(png: bytes) -> np.ndarray:
+    """PNG bytes of a (1-bit or grey) mask -> H x W bool."""
+    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE) > 0

@@ -29,7 +29,8 @@ class PredictRequest:
     threads: int | None = None
 
 
-def _masks(model, a, b):
+def predict_masks(model, a, b):
+    """B x 2 x H x W bool numpy masks: sigmoid(final logits) > 0.5 for inputs (a, b)."""
     import torch
 
     from .models.base import final_logits
@@ -54,8 +55,8 @@ def write_predictions(model, data: Path, out: Path, device: str = "cpu", batch_s
             items = [ds[i] for i in range(start, min(start + batch_size, len(ds)))]
             a = torch.stack([it["obs1"] for it in items]).to(device)
             b = torch.stack([it["obs2"] for it in items]).to(device)
-            m = _masks(model, a, b)
-            s = _masks(model, b, a) if swap else None
+            m = predict_masks(model, a, b)
+            s = predict_masks(model, b, a) if swap else None
             for k, it in enumerate(items):
                 w.add(it["id"], m[k, 0], m[k, 1], swapped=(s[k, 0], s[k, 1]) if swap else None)
             bar.update(len(items))

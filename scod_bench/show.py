@@ -17,8 +17,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .atomic import write_atomic
 from .errors import ScodError
 from .metrics import OutcomeRule, coverage, iou
+from .png import decode_mask, decode_rgb, encode_png
 from .tuples import OUTCOMES
 
 HEADER, CAPTION, PAD = 24, 20, 4
@@ -44,12 +46,6 @@ def grid_size(rows: int, columns: int, resolution: int, scale: int) -> tuple[int
     return HEADER + rows * (CAPTION + cell + PAD), columns * cell + (columns + 1) * PAD
 
 
-def _decode(png: bytes, mask: bool) -> np.ndarray:
-    flag = cv2.IMREAD_GRAYSCALE if mask else cv2.IMREAD_COLOR
-    img = cv2.imdecode(np.frombuffer(png, np.uint8), flag)
-    return img > 0 if mask else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-
-
 def _rows(data: Path, ids: tuple[str, ...] | None, sample: int, seed: int) -> list[dict]:
     import pyarrow.parquet as pq
 
@@ -61,10 +57,11 @@ def _rows(data: Path, ids: tuple[str, ...] | None, sample: int, seed: int) -> li
     all_ids = [i for t in tables for i in t.column("id").to_pylist()]
     outcomes = [o for t in tables for o in t.column("outcome").to_pylist()]
     if ids:
-        missing = [i for i in ids if i not in set(all_ids)]
+        position = {t: k for k, t in enumerate(all_ids)}
+        missing = [i for i in ids if i not in position]
         if missing:
             raise ScodError(f"id {missing[0]} is not in {data}")
-        chosen = [all_ids.index(i) for i in ids]
+        chosen = [position[i] for i in ids]
     else:
         if sample < 1:
             raise ScodError("--sample must be >= 1")
@@ -83,7 +80,7 @@ def _rows(data: Path, ids: tuple[str, ...] | None, sample: int, seed: int) -> li
             tid = t.column("id")[r].as_py()
             if tid in want:
                 found[tid] = {"id": tid, "outcome": t.column("outcome")[r].as_py(),
-                              **{c: _decode(t.column(c)[r].as_py()["bytes"], c.startswith("mask"))
+                              **{c: (decode_mask if c.startswith("mask") else decode_rgb)(t.column(c)[r].as_py()["bytes"])
                                  for c in ("obs1", "obs2", "mask1", "mask2")}}
     return [found[all_ids[k]] for k in chosen]
 
@@ -142,14 +139,6 @@ def render(req: ShowRequest) -> np.ndarray:
 
 def show(req: ShowRequest) -> tuple[int, int]:
     """Render and write the PNG atomically; returns its (height, width)."""
-    import os
-
-    from .png import encode_png
-
     img = render(req)
-    out = Path(req.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(encode_png(img))
-    os.replace(tmp, out)
+    write_atomic(req.out, encode_png(img))
     return img.shape[0], img.shape[1]

@@ -15,21 +15,12 @@ from __future__ import annotations
 from bisect import bisect_right
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from .errors import ScodError
+from .png import decode_mask, decode_rgb
 
 COLUMNS = ["id", "obs1", "obs2", "mask1", "mask2", "outcome"]
-
-
-def _decode_rgb(png: bytes) -> np.ndarray:
-    img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-
-
-def _decode_mask(png: bytes) -> np.ndarray:
-    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE) > 0
 
 
 class SCODDataset:
@@ -63,7 +54,7 @@ class SCODDataset:
         def png(c: str) -> bytes:
             return cols[c].field("bytes")[r].as_py()
 
-        obs = [torch.from_numpy(_decode_rgb(png(c))).permute(2, 0, 1).float().div_(255.0) for c in ("obs1", "obs2")]
-        masks = np.stack([_decode_mask(png("mask1")), _decode_mask(png("mask2"))])
+        obs = [torch.from_numpy(decode_rgb(png(c))).permute(2, 0, 1).float().div_(255.0) for c in ("obs1", "obs2")]
+        masks = np.stack([decode_mask(png("mask1")), decode_mask(png("mask2"))])
         return {"obs1": obs[0], "obs2": obs[1], "masks": torch.from_numpy(masks.astype(np.float32)),
                 "outcome": torch.tensor(cols["outcome"][r].as_py(), dtype=torch.int64), "id": cols["id"][r].as_py()}
