@@ -19,3 +19,7 @@ class RendererUnavailable(ScodError):
 
 class SamplingError(ScodError):
     """A sampler could not satisfy its constraints within its attempt budget."""
+
+
+class OutcomeRejected(SamplingError):
+    """An attempt's world states already rule out the outcome a stratified split wants."""

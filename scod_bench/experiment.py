@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError, SamplingError
-from .label import LabelConfig, label_outcome
+from .errors import ConfigError, OutcomeRejected, SamplingError
+from .label import LabelConfig, StateVerdict, label_outcome, state_verdict
 from .seeding import rng_for
 from .sim.dofs import CONTROL_DT, DEFAULT_DOFS, DofSpec, resolve_dofs
 from .sim.layout import HomeLayout, SceneConfig
@@ -52,6 +52,22 @@ class ExperimentConfig:
     start: StartConfig = StartConfig()
     settle: SettleConfig = SettleConfig()
     label: LabelConfig = LabelConfig()
+
+
+@dataclass(frozen=True)
+class Want:
+    """The outcome a stratified split needs from an attempt."""
+
+    outcome: str
+    unambiguous: bool = False
+    """Reject attempts whose states alone make the tuple ambiguous."""
+
+    def check(self, verdict: StateVerdict) -> None:
+        """Raise ``OutcomeRejected`` if ``verdict`` rules this want out."""
+        if self.outcome not in verdict.possible:
+            raise OutcomeRejected(f"states allow only {sorted(verdict.possible)}, not '{self.outcome}'")
+        if self.unambiguous and verdict.robot_ambiguous:
+            raise OutcomeRejected("robot difference in the ambiguity band")
 
 
 def violates_limits(start: np.ndarray, sequence: np.ndarray, limits: np.ndarray, margin: float) -> bool:
@@ -124,7 +140,8 @@ def scene_meta(layout: HomeLayout) -> dict[str, Any]:
 def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
                       cfg: ExperimentConfig = ExperimentConfig(), situation: str | None = None,
                       start: StartState | None = None,
-                      sequence: tuple[np.ndarray, np.ndarray] | None = None, record: bool = False) -> SCTuple:
+                      sequence: tuple[np.ndarray, np.ndarray] | None = None, record: bool = False,
+                      want: Want | None = None) -> SCTuple:
     """One labelled SC-experiment in ``layout`` (already loaded or loaded here) from ``seed``.
 
     ``start`` and ``sequence`` = (actions (L, D) rad, permutation (L,)) override the sampled
@@ -132,6 +149,9 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
     keeps the joint trajectories of both rollouts in ``SCTuple.traces``. PhysX keeps
     contact caches across state restores, so the result is a pure function of the seed only
     in a freshly built scene: call ``session.load(layout, fresh=True)`` first (``generate`` does).
+    ``want`` (stratified generation) raises ``OutcomeRejected`` as soon as the two world
+    states rule its outcome out, skipping the second render; rendering does not touch the
+    physics, so accepted tuples are byte-identical with or without it.
     """
     session.load(layout)
     rng = rng_for("sc-experiment", seed)
@@ -166,7 +186,10 @@ def run_sc_experiment(session: SimSession, layout: HomeLayout, seed: int,
     state1, frame1 = session.world_state(steps1), session.capture()
     session.restore_state(saved)
     steps2 = play(session, dofs, actions[perm], cfg.settle, traces[1] if traces else None)
-    state2, frame2 = session.world_state(steps2), session.capture()
+    state2 = session.world_state(steps2)
+    if want is not None:
+        want.check(state_verdict(state1, state2, cfg.label))
+    frame2 = session.capture()
 
     lab = label_outcome(state1, state2, frame1, frame2, session.segmentation_ids(), cfg.label)
     meta = {
@@ -201,5 +224,5 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
-__all__ = ["ActionConfig", "ExperimentConfig", "GENERATOR_VERSION", "play",
+__all__ = ["ActionConfig", "ExperimentConfig", "GENERATOR_VERSION", "Want", "play",
            "run_sc_experiment", "sample_actions", "violates_limits"]

@@ -13,6 +13,7 @@ same bytes as an uninterrupted run.
 from __future__ import annotations
 
 import base64
+import gc
 import json
 import math
 import multiprocessing as mp
@@ -48,7 +49,7 @@ class GenerateRequest:
 
 def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = False) -> SCTuple:
     """Tuple ``plan.index`` of ``spec`` in an open session whose camera matches the spec."""
-    from .experiment import ActionConfig, ExperimentConfig, run_sc_experiment
+    from .experiment import ActionConfig, ExperimentConfig, Want, run_sc_experiment
     from .procedural import run_procedural_tuple
     from .sim.layout import SceneConfig, build_layout
     from .sim.session import CameraConfig
@@ -58,13 +59,14 @@ def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = Fal
     session.load(layout, fresh=True)  # no physics history: tuple i depends on (version, split, i) only
     cfg = ExperimentConfig(scene=scene, camera=CameraConfig(spec.fov_deg, spec.resolution),
                            actions=ActionConfig(dofs=spec.dofs))
+    want = Want(plan.target, unambiguous=spec.exclude_ambiguous)
     for attempt in range(spec.max_attempts):
         seed = plan.attempt_seed(spec, attempt)
         try:
             if spec.kind == "procedural":
                 t = run_procedural_tuple(session, layout, seed, cfg, outcome=plan.target)
             else:
-                t = run_sc_experiment(session, layout, seed, cfg, record=record)
+                t = run_sc_experiment(session, layout, seed, cfg, record=record, want=want)
         except SamplingError:
             continue
         if t.outcome == plan.target and not (spec.exclude_ambiguous and t.ambiguous):
@@ -89,6 +91,10 @@ def _session_for(spec: SplitSpec):
         first = plan_tuple(spec, 0)
         layout = build_layout(SceneConfig(first.family, first.scene_seed, spec.palettes, spec.object_set))
         _SESSION = SimSession(layout, CameraConfig(spec.fov_deg, spec.resolution))
+        # ManiSkill runs gc.collect() on every scene rebuild (once per tuple); traversing
+        # torch's and SAPIEN's long-lived objects each time cost ~0.25 s. Freezing them once
+        # leaves per-scene garbage collectable and does not touch the simulation.
+        gc.freeze()
     return _SESSION
 
 

@@ -80,6 +80,42 @@ def robot_difference(s1: WorldState, s2: WorldState, ignore: tuple[str, ...] = (
     }
 
 
+def robot_ratio(robot: dict[str, Any], cfg: LabelConfig) -> float:
+    """Largest robot difference as a multiple of its tolerance (>= 1: the robot 'differs')."""
+    return max(robot["max_joint_diff"] / cfg.joint_tol, robot["base_pos_diff"] / cfg.base_pos_tol,
+               robot["base_yaw_diff"] / cfg.base_yaw_tol)
+
+
+def object_ratio(p1, q1, p2, q2, cfg: LabelConfig) -> tuple[float, float, float]:
+    """(displacement m, rotation deg, larger of the two as a multiple of its tolerance)."""
+    disp = float(np.linalg.norm(np.subtract(p1, p2)))
+    rot = quat_angle_deg(q1, q2)
+    return disp, rot, max(disp / cfg.obj_pos_tol, rot / cfg.obj_rot_tol_deg)
+
+
+@dataclass(frozen=True)
+class StateVerdict:
+    """What the two world states alone imply, before any pixel is rendered."""
+
+    possible: frozenset[str]
+    """Outcomes ``label_outcome`` can still return (pixels decide between moved/identical)."""
+    robot_ambiguous: bool
+    """The robot difference lies in the ambiguity band: the tuple is ambiguous whatever the pixels."""
+
+
+def state_verdict(s1: WorldState, s2: WorldState, cfg: LabelConfig = LabelConfig()) -> StateVerdict:
+    """The outcomes the labeller can give these two states (same rules as ``label_outcome``)."""
+    ratio = robot_ratio(robot_difference(s1, s2), cfg)
+    lo, hi = cfg.ambiguity_band
+    if ratio >= 1.0:
+        possible = frozenset({"different"})
+    elif any(object_ratio(*s1.objects[n], *s2.objects[n], cfg)[2] >= 1.0 for n in s1.objects):
+        possible = frozenset({"moved", "identical"})
+    else:
+        possible = frozenset({"identical"})
+    return StateVerdict(possible, lo < ratio < hi)
+
+
 def changed_fraction(rgb1: np.ndarray, rgb2: np.ndarray, delta: int) -> float:
     """Fraction of pixels where any channel differs by more than ``delta``, after a 3x3
     morphological opening that drops one-pixel edge slivers (sub-mrad joint jitter)."""
@@ -98,17 +134,14 @@ def label_outcome(s1: WorldState, s2: WorldState, f1: Frame, f2: Frame, seg_ids:
     lo, hi = cfg.ambiguity_band
     reasons: list[str] = []
     robot = robot_difference(s1, s2)
-    ratio = max(robot["max_joint_diff"] / cfg.joint_tol, robot["base_pos_diff"] / cfg.base_pos_tol,
-                robot["base_yaw_diff"] / cfg.base_yaw_tol)
+    ratio = robot_ratio(robot, cfg)
     frac = changed_fraction(f1.rgb, f2.rgb, cfg.pixel_delta)
     per_object, moved_visible = {}, []
     for name, (p1, q1) in s1.objects.items():
         p2, q2 = s2.objects[name]
-        disp = float(np.linalg.norm(np.subtract(p1, p2)))
-        rot = quat_angle_deg(q1, q2)
+        disp, rot, obj_ratio = object_ratio(p1, q1, p2, q2, cfg)
         sid = seg_ids[name]
         m1, m2 = f1.seg == sid, f2.seg == sid
-        obj_ratio = max(disp / cfg.obj_pos_tol, rot / cfg.obj_rot_tol_deg)
         if obj_ratio > lo or m1.any() or m2.any():
             per_object[name] = {
                 "displacement_m": round(disp, 5), "rotation_deg": round(rot, 3),

@@ -1,8 +1,10 @@
 """The labeller's rules on hand-made world states and frames (pure functions, no simulator)."""
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from scod_bench.label import LabelConfig, changed_fraction, label_outcome, quat_angle_deg
+from scod_bench.label import LabelConfig, changed_fraction, label_outcome, quat_angle_deg, state_verdict
 from scod_bench.sim.state import Frame, RobotState, WorldState
 
 H = W = 32
@@ -89,3 +91,14 @@ def test_quaternion_angle_is_zero_for_equal_and_sign_flipped_quaternions():
     q = (0.6, 0.0, 0.0, 0.8)
     assert quat_angle_deg(q, q) < 1e-3
     assert quat_angle_deg(q, tuple(-v for v in q)) < 1e-3
+
+
+@settings(max_examples=200, deadline=None)
+@given(pan=st.floats(0.0, 0.05), obj_dx=st.floats(0.0, 0.05),
+       cols1=st.sampled_from([None, (2, 8), (12, 18)]), cols2=st.sampled_from([None, (2, 8), (3, 10)]))
+def test_state_verdict_never_rules_out_the_label_the_pixels_give(pan, obj_dx, cols1, cols2):
+    s1, s2 = _state(0.0, 1.0), _state(pan, 1.0 + obj_dx)
+    lab = _label(s1, s2, _frame(cols1), _frame(cols2))
+    verdict = state_verdict(s1, s2, LabelConfig())
+    assert lab.outcome in verdict.possible
+    assert lab.ambiguous or not verdict.robot_ambiguous

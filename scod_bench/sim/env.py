@@ -95,6 +95,20 @@ class SCODHomeEnv(BaseEnv):
 
     # Public wrappers over BaseEnv internals used by the session ------------------
 
+    def load_layout(self, layout: HomeLayout) -> None:
+        """Rebuild the scene for ``layout``. ManiSkill's reset renders an observation the
+        session never reads (~60 ms per rebuild on the CPU); it is skipped here."""
+        self._skip_obs = True
+        try:
+            self.reset(options={"reconfigure": True, "layout": layout})
+        finally:
+            self._skip_obs = False
+
+    def get_obs(self, info: dict | None = None, unflattened: bool = False):
+        if getattr(self, "_skip_obs", False):
+            return {}
+        return super().get_obs(info, unflattened)
+
     def apply_action(self, action: np.ndarray) -> None:
         """Advance one control step (0.1 s) with ``action`` without rendering observations."""
         self._step_action(action)

@@ -139,7 +139,7 @@ class SimSession:
         before in the same scene; a rebuilt scene has no history."""
         if layout == self.layout and not fresh:
             return
-        self.env.reset(options={"reconfigure": True, "layout": layout})
+        self.env.load_layout(layout)
         self.layout = layout
         self.reconfigure_count += 1
 
