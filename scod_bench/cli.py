@@ -213,12 +213,39 @@ def cmd_map(args) -> int:
     return 0
 
 
-def cmd_demo(args) -> int:
+def cmd_examples(args) -> int:
     """One unambiguous SC-experiment of each outcome, as PNG + JSON."""
-    from .demo import run_demo
+    from .examples import run_examples
 
-    results = run_demo(args.out, progress=True)
+    results = run_examples(args.out, progress=True)
     print(json.dumps({k: str(v) for k, v in results.items()}, indent=2))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    """The main job: generate, predict, evaluate, submit, render, figures, map, table."""
+    from .demo import DemoConfig, run_demo
+
+    if args.workers < 1 or args.threads < 1:
+        raise ScodError("--workers and --threads must be >= 1")
+    cfg = DemoConfig(out=args.out, size=args.size, checkpoints=args.checkpoints, workers=args.workers,
+                     threads=args.threads, progress=not args.quiet)
+    summary = run_demo(cfg)
+    print(summary["table"])
+    files = summary["files"]
+    print("Files:")
+    print(f"  splits:       {cfg.out / 'data' / cfg.version / cfg.size}/<split>/")
+    print(f"  predictions:  {cfg.out / 'predictions'}/<baseline>/<split>.jsonl")
+    print(f"  reports:      {cfg.out / 'reports'}/<baseline>/<split>.json")
+    print(f"  leaderboard:  {files['leaderboard']['json']} (+ README.md, index.html)")
+    for split, path in files.get("figures", {}).items():
+        print(f"  figure:       {path}")
+    for pred, path in files.get("map", {}).items():
+        print(f"  map:          {path} ({pred})")
+    print(f"  this table:   {files['results']}; timings and paths: {cfg.out / 'summary.json'}")
+    steps = summary["steps"]
+    reused = sum(s["reused"] for s in steps)
+    print(f"{len(steps)} steps ({reused} reused) in {summary['seconds']:.0f} s")
     return 0
 
 
@@ -438,9 +465,23 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("--out", type=Path, required=True, help="PNG to write")
     sh.set_defaults(func=cmd_show)
 
-    d = sub.add_parser("demo", help="the embedded default: one SC-experiment of each outcome")
+    d = sub.add_parser("demo", help="the main job: mini splits -> baselines -> evaluate -> leaderboard -> figures -> map",
+                       description="The embedded default end to end on the CPU: generate the v1 splits, predict the "
+                                   "shipped baseline checkpoints on every test split, evaluate, submit to a local "
+                                   "leaderboard copy and render it, draw qualitative grids and an immovable-object "
+                                   "map, print the results table. A rerun reuses every verified result.")
     d.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory (default: out/demo)")
+    d.add_argument("--size", default="mini", help="split size: mini, full or a number of tuples (default: mini)")
+    d.add_argument("--checkpoints", type=Path, default=Path("baselines/checkpoints"),
+                   help="directory of the shipped baseline checkpoints (default: baselines/checkpoints)")
+    d.add_argument("--workers", type=int, default=2, help="generation worker processes (default: 2)")
+    d.add_argument("--threads", type=int, default=2, help="torch CPU threads for prediction (default: 2)")
+    d.add_argument("--quiet", action="store_true", help="no progress output")
     d.set_defaults(func=cmd_demo)
+
+    ex = sub.add_parser("examples", help="one unambiguous SC-experiment of each outcome, as PNG + JSON")
+    ex.add_argument("--out", type=Path, default=Path("out/examples"), help="output directory (default: out/examples)")
+    ex.set_defaults(func=cmd_examples)
 
     doc = sub.add_parser("doctor", help="check Python, torch, SAPIEN/ManiSkill and the Vulkan device")
     doc.set_defaults(func=cmd_doctor)

@@ -25,7 +25,7 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -167,7 +167,13 @@ class ModelClassifier:
 
 def run_map(session, layout: HomeLayout, cfg: MapConfig, classify: Classifier, exp_cfg=None,
             poses: Sequence[Pose] | None = None, progress: bool = True) -> list[MapPoint]:
-    """Play ``cfg.experiments`` SC-experiments at each pose (the grid's, or ``poses``) and classify them.
+    """Play ``cfg.experiments`` SC-experiments at each pose (the grid's, or ``poses``) and classify them."""
+    return run_maps(session, layout, cfg, {"map": classify}, exp_cfg, poses, progress)["map"]
+
+
+def run_maps(session, layout: HomeLayout, cfg: MapConfig, classifiers: Mapping[str, Classifier], exp_cfg=None,
+             poses: Sequence[Pose] | None = None, progress: bool = True) -> dict[str, list[MapPoint]]:
+    """One map per classifier from the same experiments: {name: points}.
 
     The scene is rebuilt before each pose, so a pose's results do not depend on the poses before it.
     """
@@ -180,28 +186,31 @@ def run_map(session, layout: HomeLayout, cfg: MapConfig, classify: Classifier, e
     exp_cfg = exp_cfg or ExperimentConfig()
     poses = list(poses) if poses is not None else candidate_poses(layout, cfg)
     name = f"{layout.config.family}/{layout.config.scene_seed}"
-    points = []
+    maps: dict[str, list[MapPoint]] = {c: [] for c in classifiers}
     bar = tqdm(total=len(poses) * cfg.experiments, unit="exp", desc=f"map {name}", disable=not progress,
                file=sys.stderr)
     for i, pose in enumerate(poses):
         session.load(layout, fresh=True)
-        point = MapPoint(*pose)
+        points = {c: MapPoint(*pose) for c in classifiers}
         ranges = []
         start = map_start(layout, pose, derive_seed("map", name, cfg.seed, i))
         for k in range(cfg.experiments):
+            bar.update(1)
             try:
                 t = run_sc_experiment(session, layout, derive_seed("map", name, cfg.seed, i, k), exp_cfg, start=start)
             except SamplingError:
-                point.failed += 1
-                bar.update(1)
+                for p in points.values():
+                    p.failed += 1
                 continue
-            point.counts[classify(t)] += 1
+            for c, classify in classifiers.items():
+                points[c].counts[classify(t)] += 1
             ranges.append(pan_excursion(t.meta["actions"], t.meta["permutation"]))
-            bar.update(1)
-        point.truth = swept_hits_immovable(layout, pose, ranges)
-        points.append(point)
+        truth = swept_hits_immovable(layout, pose, ranges)
+        for c, p in points.items():
+            p.truth = truth
+            maps[c].append(p)
     bar.close()
-    return points
+    return maps
 
 
 def auroc(scores: Sequence[float], labels: Sequence[bool]) -> float | None:

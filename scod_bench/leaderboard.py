@@ -189,7 +189,8 @@ def _sort_key(metric: str):
     return key
 
 
-def _cell(m: dict[str, Any] | None, pct: bool) -> str:
+def format_metric(m: dict[str, Any] | None, pct: bool) -> str:
+    """A metric as "value [lo, hi]" (percent when ``pct``); "–" when undefined."""
     if not m or m.get("value") is None:
         return "–"
     v, ci = m["value"], m.get("ci")
@@ -219,7 +220,7 @@ def render_markdown(doc: dict[str, Any], sort: str = "movable_iou") -> str:
             name = _md_text(e["method"]["name"])
             if e["method"].get("url"):
                 name = f"[{name}]({_md_text(e['method']['url'])})"
-            cells = [_cell(e["metrics"].get(m), m != "movable_iou") for m in HEADLINE]
+            cells = [format_metric(e["metrics"].get(m), m != "movable_iou") for m in HEADLINE]
             params = e["method"].get("parameters")
             official = {True: "yes", False: "no", None: "–"}[e.get("trained_on_official_train")]
             row = [str(rank) if e["kind"] == "evaluated" else "ref", name, *cells,
@@ -267,7 +268,7 @@ def render_html(doc: dict[str, Any]) -> str:
             if e["method"].get("url"):
                 name = f'<a href="{esc(e["method"]["url"])}">{name}</a>'
             cells = "".join(f'<td data-v="{esc(str((e["metrics"].get(m) or {}).get("value")))}">'
-                            f'{esc(_cell(e["metrics"].get(m), m != "movable_iou"))}</td>' for m in HEADLINE)
+                            f'{esc(format_metric(e["metrics"].get(m), m != "movable_iou"))}</td>' for m in HEADLINE)
             params = e["method"].get("parameters")
             official = {True: "yes", False: "no", None: "–"}[e.get("trained_on_official_train")]
             parts.append(f'<tr class="{esc(e["kind"])}"><td title="{esc(e["method"]["description"])}">{name}</td>'

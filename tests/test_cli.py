@@ -84,14 +84,14 @@ def test_doctor_reports_the_vulkan_device_and_succeeds_here():
     assert "vulkan device" in r.stdout and "generation possible  yes" in r.stdout
 
 
-def test_demo_writes_one_unambiguous_experiment_per_outcome_and_reuses_them(tmp_path):
+def test_examples_writes_one_unambiguous_experiment_per_outcome_and_reuses_them(tmp_path):
     out = tmp_path / "demo"
-    r = run_cli("demo", "--out", out, timeout=600)
+    r = run_cli("examples", "--out", out, timeout=600)
     assert r.returncode == 0, r.stderr
     for outcome in ("identical", "different", "moved"):
         meta = json.loads((out / outcome / "meta.json").read_text())
         assert meta["outcome"] == outcome and not meta["ambiguous"]
     stamp = (out / "moved" / "meta.json").stat().st_mtime_ns
-    r = run_cli("demo", "--out", out)
+    r = run_cli("examples", "--out", out)
     assert r.returncode == 0 and "reusing" in r.stderr
     assert (out / "moved" / "meta.json").stat().st_mtime_ns == stamp

@@ -164,10 +164,10 @@ def test_a_killed_training_resumes_from_its_last_checkpoint_to_the_same_weights(
 @pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "baselines" / "configs").glob("*.json")),
                          ids=lambda p: p.stem)
 def test_shipped_baseline_configs_are_valid(path):
-    from scod_bench.models import make_config, resolve
+    from scod_bench.models import list_models, make_config, resolve
     from scod_bench.train import make_train_config, read_config_file
 
-    name = path.stem.removesuffix("-cpu")
+    name = max((n for n in list_models() if path.stem.startswith(n)), key=len)  # <model>[-variant]-cpu.json
     model_over, train_over = read_config_file(path)
     cls, preset = resolve(name)
     make_config(cls, preset, model_over)

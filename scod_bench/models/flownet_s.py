@@ -21,6 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..errors import ConfigError
 from . import register_model
 from .base import MaskModel, bce_at_scale
 
@@ -54,9 +55,16 @@ class FlowNetSMask(MaskModel):
     class Config:
         width: float = 1.0
         """Channel multiplier (1.0 = the original 38.7 M parameters)."""
+        scale_weights: tuple[float, ...] = SCALE_WEIGHTS
+        """BCE weight of each prediction scale, finest (1/4) to coarsest (1/64); default FlowNet's."""
+        full_res_weight: float = 0.0
+        """Extra BCE weight on the full-resolution output (0 in FlowNet; an ablation knob)."""
 
     def __init__(self, cfg: "FlowNetSMask.Config"):
         super().__init__(cfg)
+        if len(cfg.scale_weights) != 5 or min(cfg.scale_weights) < 0 or cfg.full_res_weight < 0:
+            raise ConfigError(f"scale_weights needs 5 non-negative values (1/4 ... 1/64), got {cfg.scale_weights}; "
+                              f"full_res_weight must be >= 0")
         c = lambda n: max(2, int(round(n * cfg.width)))  # noqa: E731
         self.conv1 = _conv(6, c(64), 7, 2)
         self.conv2 = _conv(c(64), c(128), 5, 2)
@@ -108,9 +116,12 @@ class FlowNetSMask(MaskModel):
         return [p6, p5, p4, p3, p2, full]
 
     def loss(self, outputs: list[torch.Tensor], masks: torch.Tensor) -> torch.Tensor:
+        weights = tuple(self.cfg.scale_weights)
         scales = outputs[:5][::-1]  # p2 ... p6, finest first like SCALE_WEIGHTS
-        total = sum(w * bce_at_scale(p, masks) for w, p in zip(SCALE_WEIGHTS, scales))
-        return total / sum(SCALE_WEIGHTS)
+        total = sum(w * bce_at_scale(p, masks) for w, p in zip(weights, scales))
+        if self.cfg.full_res_weight:
+            total = total + self.cfg.full_res_weight * bce_at_scale(outputs[-1], masks)
+        return total / (sum(weights) + self.cfg.full_res_weight)
 
     @classmethod
     def recipe(cls) -> dict:
