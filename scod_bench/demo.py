@@ -82,7 +82,9 @@ class DemoConfig:
     """A qualitative grid of the last baseline on each of these splits."""
     show_rows: int = 6
     map_split: str = "test-id"
-    """The map is drawn in the first layout of this split (held out from training)."""
+    """The map uses this split's palettes, objects, camera and DOFs..."""
+    map_scene: tuple[str, int] = ("apartment", 801)
+    """...in this layout (family, seed): a held-out test-id layout with several poses near walls."""
     map: MapConfig = field(default_factory=lambda: MapConfig(grid_step=1.0, headings=4, experiments=1))
     progress: bool = True
 
@@ -192,7 +194,7 @@ class Demo:
 
         for split in self.cfg.splits:
             load_spec(split, self.cfg.version)  # unknown names fail before any work
-        missing = [s for s in (*self.cfg.test_splits, *self.cfg.show_splits, self.cfg.map_split)
+        missing = [s for s in (*self.cfg.test_splits, *self.cfg.show_splits)
                    if s not in self.cfg.splits]
         if missing:
             raise ScodError(f"split(s) {missing} are scored or drawn but not generated; add them to the splits")
@@ -209,11 +211,18 @@ class Demo:
         self.summary["files"].setdefault("splits", {})[split] = str(d)
         if split_is_complete(d, spec.dataset_id, n):
             return True
-        for bad in unverified_files(d):
-            self.say(f"    {bad} does not match its manifest; generating it again")
-            bad.unlink()
+        bad = unverified_files(d)
+        old_manifest = (d / "manifest.json").read_bytes() if bad else None
+        for p in bad:
+            self.say(f"    {p} does not match its manifest; generating it again")
+            p.unlink()
         size_name = self.cfg.size if not str(self.cfg.size).isdigit() else "custom"
         generate_split(GenerateRequest(spec, size_name, n, d, workers=self.cfg.workers), progress=self.cfg.progress)
+        if old_manifest is not None:
+            # a repair: the regenerated files are byte-identical, so the old manifest (and every
+            # result and leaderboard entry that names its sha256) stays valid
+            if split_is_complete_with(d, json.loads(old_manifest), spec.dataset_id, n):
+                write_atomic(d / "manifest.json", old_manifest)
         return False
 
     def _pred_path(self, b: Baseline, split: str) -> Path:
@@ -297,12 +306,12 @@ class Demo:
         from .immovable_map import ModelClassifier, config_meta, oracle, run_maps, write_map
         from .sim.layout import SceneConfig, build_layout
         from .sim.session import CameraConfig, SimSession
-        from .splits import load_spec, plan_tuple
+        from .splits import load_spec
         from .versions import software_versions
 
         spec = load_spec(self.cfg.map_split, self.cfg.version)
-        first = plan_tuple(spec, 0)
-        scene = SceneConfig(first.family, first.scene_seed, spec.palettes, spec.object_set)
+        family, seed = self.cfg.map_scene
+        scene = SceneConfig(family, seed, spec.palettes, spec.object_set)
         exp_cfg = ExperimentConfig(scene=scene, camera=CameraConfig(spec.fov_deg, spec.resolution),
                                    actions=ActionConfig(dofs=spec.dofs))
         root = self.out / "map" / f"{scene.family}-{scene.scene_seed}"
@@ -376,10 +385,15 @@ def unverified_files(d: Path) -> list[Path]:
 
 def split_is_complete(d: Path, dataset_id: str, n: int) -> bool:
     """``d`` holds a finished split ``dataset_id`` of ``n`` tuples whose files all verify."""
+    m = _manifest(d)
+    return m is not None and split_is_complete_with(d, m, dataset_id, n)
+
+
+def split_is_complete_with(d: Path, m: dict[str, Any], dataset_id: str, n: int) -> bool:
+    """The files in ``d`` are split ``dataset_id`` of ``n`` tuples as manifest ``m`` lists them."""
     from .download import verify_file
 
-    m = _manifest(d)
-    if m is None or f"{m.get('version')}/{m.get('split')}" != dataset_id or m.get("size") != n:
+    if f"{m.get('version')}/{m.get('split')}" != dataset_id or m.get("size") != n:
         return False
     return all((d / e["path"]).is_file() and verify_file(d / e["path"], e) is None for e in m.get("files", []))
 

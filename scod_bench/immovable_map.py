@@ -306,8 +306,8 @@ def write_map(out: Path, layout: HomeLayout, points: Sequence[MapPoint], meta: d
     doc = {**meta, "score": score, "poses": table}
     write_atomic(out / "map.json", json.dumps(doc, indent=1) + "\n")
     auc = "n/a" if score["auroc"] is None else f"{score['auroc']:.2f}"
-    title = (f"{meta.get('scene', '')}: P(different) by position ({meta.get('predictor', '')}); "
-             f"AUROC {auc} vs swept-reach truth")
+    title = (f"{meta.get('scene', '')}: P(different) by position ({meta.get('predictor', '')})"
+             f"\nAUROC {auc} vs swept-reach truth")
     write_atomic(out / "map.png", plot_map(layout, points, title))
     return score
 
