@@ -182,34 +182,44 @@ def cmd_show(args) -> int:
 
 
 def cmd_map(args) -> int:
-    from .immovable_map import MapConfig, ModelClassifier, config_meta, oracle, run_map, write_map
+    from .immovable_map import MapConfig, ModelClassifier, config_meta, oracle, run_maps, write_map
     from .sim.layout import build_layout
     from .sim.session import SimSession
     from .versions import software_versions
 
-    if args.oracle == (args.model is not None or args.checkpoint is not None):
-        raise ScodError("give either --oracle or --model/--checkpoint")
+    checkpoints = args.checkpoint or []
+    if not args.oracle and args.model is None and not checkpoints:
+        raise ScodError("give --oracle, --model NAME and/or --checkpoint CKPT [CKPT ...]")
+    if args.model is not None and len(checkpoints) > 1:
+        raise ScodError("--model names the model of a single --checkpoint; drop it to compare several")
     scene, exp_cfg = _configs(args)
     cfg = MapConfig(args.grid, args.headings, args.experiments, args.seed)
+    classifiers, names = {}, {}
     if args.oracle:
-        classify, predictor = oracle, "oracle (exact labeller)"
-    else:
-        from .train import load_model
+        classifiers["oracle"], names["oracle"] = oracle, "oracle (exact labeller)"
+    from .train import load_model
 
-        model, name = load_model(args.model, args.checkpoint)
-        classify, predictor = ModelClassifier(model), name
+    specs = [(args.model, c) for c in checkpoints] or ([(args.model, None)] if args.model else [])
+    for model_name, ckpt in specs:
+        model, name = load_model(model_name, ckpt)
+        key = name if name not in classifiers else f"{name}-{len(classifiers)}"
+        classifiers[key], names[key] = ModelClassifier(model), f"{name} ({ckpt})" if ckpt else name
     layout = build_layout(scene)
     session = SimSession(layout, exp_cfg.camera, _backend(args))
     try:
-        points = run_map(session, layout, cfg, classify, exp_cfg)
+        maps = run_maps(session, layout, cfg, classifiers, exp_cfg)
     finally:
         session.close()
-    meta = {"scene": f"{scene.family}/{scene.scene_seed}", "predictor": predictor, "config": config_meta(cfg),
-            "dofs": list(exp_cfg.actions.dofs), "software": software_versions()}
-    score = write_map(args.out, layout, points, meta)
-    auc = "n/a" if score["auroc"] is None else f"{score['auroc']:.3f}"
-    print(f"{args.out}: {score['poses']} poses ({score['immovable_in_reach']} with an immovable object in reach); "
-          f"AUROC {auc}, accuracy {score['accuracy']:.3f}; map.png, map.csv, map.json")
+    single = len(maps) == 1
+    for key, points in maps.items():
+        out = args.out if single else args.out / key
+        meta = {"scene": f"{scene.family}/{scene.scene_seed}", "predictor": names[key], "config": config_meta(cfg),
+                "dofs": list(exp_cfg.actions.dofs), "software": software_versions()}
+        score = write_map(out, layout, points, meta)
+        auc = "n/a" if score["auroc"] is None else f"{score['auroc']:.3f}"
+        acc = "n/a" if score["accuracy"] is None else f"{score['accuracy']:.3f}"
+        print(f"{out}: {names[key]}: {score['poses']} poses ({score['immovable_in_reach']} with an immovable object "
+              f"in reach); AUROC {auc}, accuracy {acc}; map.png, map.csv, map.json")
     return 0
 
 
@@ -444,13 +454,15 @@ def build_parser() -> argparse.ArgumentParser:
                                     "play K SC-experiments per pose, classify them (exact labeller or a model) and "
                                     "plot P(different) per position; scored (AUROC, accuracy) against the "
                                     "geometric truth 'an immovable object lies in the swept reach'.")
-    _add_scene_args(mp, out_help="output directory (map.png, map.csv, map.json; overwritten)")
+    _add_scene_args(mp, out_help="output directory: map.png, map.csv, map.json, or one subdirectory per "
+                                 "predictor when several are given (overwritten)")
     mp.add_argument("--grid", type=float, default=0.5, help="grid step, m (default: 0.5)")
     mp.add_argument("--headings", type=int, default=8, help="base yaws per position (default: 8)")
     mp.add_argument("--experiments", type=int, default=3, help="SC-experiments per pose (default: 3)")
-    mp.add_argument("--oracle", action="store_true", help="classify with the exact labeller")
+    mp.add_argument("--oracle", action="store_true", help="classify with the exact labeller (combinable with models)")
     mp.add_argument("--model", default=None, help="classify with this model (name or FILE.py:Class)")
-    mp.add_argument("--checkpoint", type=Path, default=None, help="the model's weights (RUN_DIR/model.pt)")
+    mp.add_argument("--checkpoint", type=Path, nargs="+", default=None,
+                    help="model weights (RUN_DIR/model.pt); several give one map each from the same experiments")
     mp.set_defaults(func=cmd_map)
 
     sh = sub.add_parser("show", help="draw a grid of tuples (images, true and predicted masks) as a PNG",

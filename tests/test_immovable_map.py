@@ -68,3 +68,25 @@ def test_auroc_counts_ties_as_half_and_needs_both_classes():
     assert auroc([0.9, 0.1], [True, False]) == 1.0
     assert auroc([0.5, 0.5], [True, False]) == 0.5
     assert auroc([0.2, 0.3], [True, True]) is None
+
+
+def test_map_cli_with_the_oracle_and_a_checkpoint_writes_one_map_each_from_the_same_poses(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    ckpt = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints" / "naive.pt"
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "map", "--scene-family", "apartment",
+                        "--scene-seed", "0", "--grid", "3.0", "--headings", "1", "--experiments", "1", "--oracle",
+                        "--checkpoint", str(ckpt), "--out", str(tmp_path / "m")],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    tables = {}
+    for name in ("oracle", "naive"):
+        with open(tmp_path / "m" / name / "map.csv") as f:
+            tables[name] = list(csv.DictReader(f))
+        assert (tmp_path / "m" / name / "map.png").read_bytes()[:4] == b"\x89PNG"
+        assert f"{name}" in r.stdout
+    key = ("x", "y", "yaw", "truth_immovable_in_reach")
+    assert tables["oracle"] and [[row[k] for k in key] for row in tables["oracle"]] == \
+        [[row[k] for k in key] for row in tables["naive"]]
