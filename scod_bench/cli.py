@@ -119,6 +119,8 @@ def cmd_generate(args) -> int:
     req = GenerateRequest(spec, size_name, n, args.out, workers=args.workers, shard=_parse_shard(args.shard),
                           shard_size=args.shard_size, record_mcap=args.record_mcap)
     result = generate_split(req, progress=not args.quiet)
+    for path in result["repaired"]:
+        print(f"{path}: did not match manifest.json; generated it again")
     if result["complete"]:
         print(f"{args.out}: {n} tuples of {spec.dataset_id} in {req.n_shards} shard(s); manifest.json and README.md written")
     else:

@@ -33,6 +33,7 @@ from .atomic import write_atomic
 from .dataset_writer import sha256_of
 from .errors import ScodError
 from .immovable_map import MapConfig
+from .jsonable import to_jsonable
 from .leaderboard import format_metric
 
 SC_TEST_SPLITS = ("test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov")
@@ -127,7 +128,7 @@ class Demo:
         self.cfg = cfg
         self.out = Path(cfg.out)
         self.steps = StepRecords(self.out)
-        self.summary: dict[str, Any] = {"config": _jsonable(asdict(cfg)), "steps": [], "files": {}}
+        self.summary: dict[str, Any] = {"config": to_jsonable(asdict(cfg)), "steps": [], "files": {}}
         self.reports: dict[tuple[str, str], dict[str, Any]] = {}
         self._models: dict[str, Any] = {}
 
@@ -202,27 +203,21 @@ class Demo:
             self.checkpoint(b)
 
     def generate(self, split: str) -> bool:
-        from .generate import GenerateRequest, generate_split
+        from .generate import GenerateRequest, generate_split, manifest_holds, previous_manifest
         from .splits import load_spec
 
         spec = load_spec(split, self.cfg.version)
         d = self.split_dir(split)
         n = spec.size(self.cfg.size)
         self.summary["files"].setdefault("splits", {})[split] = str(d)
-        if split_is_complete(d, spec.dataset_id, n):
-            return True
-        bad = unverified_files(d)
-        old_manifest = (d / "manifest.json").read_bytes() if bad else None
-        for p in bad:
-            self.say(f"    {p} does not match its manifest; generating it again")
-            p.unlink()
         size_name = self.cfg.size if not str(self.cfg.size).isdigit() else "custom"
-        generate_split(GenerateRequest(spec, size_name, n, d, workers=self.cfg.workers), progress=self.cfg.progress)
-        if old_manifest is not None:
-            # a repair: the regenerated files are byte-identical, so the old manifest (and every
-            # result and leaderboard entry that names its sha256) stays valid
-            if split_is_complete_with(d, json.loads(old_manifest), spec.dataset_id, n):
-                write_atomic(d / "manifest.json", old_manifest)
+        req = GenerateRequest(spec, size_name, n, d, workers=self.cfg.workers)
+        previous = previous_manifest(req)
+        if previous is not None and manifest_holds(d, previous):
+            return True
+        result = generate_split(req, progress=self.cfg.progress)
+        for p in result["repaired"]:
+            self.say(f"    {p} did not match its manifest; generated it again")
         return False
 
     def _pred_path(self, b: Baseline, split: str) -> Path:
@@ -316,7 +311,7 @@ class Demo:
                                    actions=ActionConfig(dofs=spec.dofs))
         root = self.out / "map" / f"{scene.family}-{scene.scene_seed}"
         predictors = {"oracle": "oracle (exact labeller)", **{b.model: b.label for b in self.cfg.baselines}}
-        inputs = {"scene": _jsonable(asdict(scene)), "map": config_meta(self.cfg.map), "generator": GENERATOR_VERSION,
+        inputs = {"scene": to_jsonable(asdict(scene)), "map": config_meta(self.cfg.map), "generator": GENERATOR_VERSION,
                   "checkpoints": {b.model: sha256_of(self.checkpoint(b)) for b in self.cfg.baselines}}
         self.summary["files"]["map"] = {p: str(root / p / "map.png") for p in predictors}
         if self.steps.fresh("map", inputs):
@@ -363,43 +358,6 @@ class Demo:
                 lines.append(f"| {p} | {s['poses']} | {s['immovable_in_reach']} | {auc} | {acc} |")
             lines.append("")
         return "\n".join(lines)
-
-
-def _manifest(d: Path) -> dict[str, Any] | None:
-    try:
-        return json.loads((d / "manifest.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-
-
-def unverified_files(d: Path) -> list[Path]:
-    """Files listed in ``d``'s manifest that exist but no longer match it (size or sha256)."""
-    from .download import safe_member, verify_file
-
-    m = _manifest(d)
-    if m is None:
-        return []
-    paths = [(safe_member(d, e["path"]), e) for e in m.get("files", [])]
-    return [p for p, e in paths if p.is_file() and verify_file(p, e) is not None]
-
-
-def split_is_complete(d: Path, dataset_id: str, n: int) -> bool:
-    """``d`` holds a finished split ``dataset_id`` of ``n`` tuples whose files all verify."""
-    m = _manifest(d)
-    return m is not None and split_is_complete_with(d, m, dataset_id, n)
-
-
-def split_is_complete_with(d: Path, m: dict[str, Any], dataset_id: str, n: int) -> bool:
-    """The files in ``d`` are split ``dataset_id`` of ``n`` tuples as manifest ``m`` lists them."""
-    from .download import verify_file
-
-    if f"{m.get('version')}/{m.get('split')}" != dataset_id or m.get("size") != n:
-        return False
-    return all((d / e["path"]).is_file() and verify_file(d / e["path"], e) is None for e in m.get("files", []))
-
-
-def _jsonable(x: Any) -> Any:
-    return json.loads(json.dumps(x, default=str))
 
 
 def run_demo(cfg: DemoConfig = DemoConfig()) -> dict[str, Any]:

@@ -8,13 +8,13 @@ one integer seed.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
 from .errors import ConfigError, OutcomeRejected, SamplingError
+from .jsonable import to_jsonable
 from .label import LabelConfig, StateVerdict, label_outcome, state_verdict
 from .seeding import rng_for
 from .sim.dofs import CONTROL_DT, DEFAULT_DOFS, DofSpec, resolve_dofs
@@ -211,17 +211,7 @@ def _config_meta(cfg: ExperimentConfig) -> dict[str, Any]:
     d = asdict(cfg)
     d.pop("scene", None)
     d.pop("camera", None)
-    return _jsonable(d)
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, float) and math.isinf(x):
-        return str(x)
-    return x
+    return to_jsonable(d)
 
 
 __all__ = ["ActionConfig", "ExperimentConfig", "GENERATOR_VERSION", "Want", "play",

@@ -180,11 +180,42 @@ def _shard_range(req: GenerateRequest, j: int) -> range:
     return range(j * req.rows_per_shard, min((j + 1) * req.rows_per_shard, req.n_tuples))
 
 
+def previous_manifest(req: GenerateRequest) -> dict | None:
+    """The manifest already in ``req.out`` if it describes this request's split and layout, else None."""
+    from .dataset_writer import shard_name
+
+    try:
+        m = json.loads((req.out / "manifest.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    paths = [f"data/{shard_name(req.spec.name, j, req.n_shards)}" for j in range(req.n_shards)]
+    same = (m.get("version"), m.get("split"), m.get("size")) == (req.spec.version, req.spec.name, req.n_tuples)
+    return m if same and [e.get("path") for e in m.get("files", [])] == paths else None
+
+
+def stale_files(out: Path, manifest: dict) -> list[Path]:
+    """Files ``manifest`` lists in ``out`` that exist but no longer match it (bytes or sha256)."""
+    from .download import safe_member, verify_file
+
+    listed = [(safe_member(out, e["path"]), e) for e in manifest.get("files", [])]
+    return [p for p, e in listed if p.is_file() and verify_file(p, e) is not None]
+
+
+def manifest_holds(out: Path, manifest: dict) -> bool:
+    """Every file ``manifest`` lists is in ``out`` and matches it."""
+    from .download import safe_member, verify_file
+
+    listed = [(safe_member(out, e["path"]), e) for e in manifest.get("files", [])]
+    return bool(listed) and all(p.is_file() and verify_file(p, e) is None for p, e in listed)
+
+
 def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     """Generate the missing shards of ``req``; write manifest and card once all exist.
 
     Tuples are independent (fresh scene each), so workers take indices in order and the
-    main process writes each shard as soon as its rows are in.
+    main process writes each shard as soon as its rows are in. When ``req.out`` already
+    has this split's manifest, every shard it lists is re-hashed first and one that no
+    longer matches is deleted and generated again (``"repaired"`` in the result).
     """
     from tqdm import tqdm
 
@@ -196,6 +227,10 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     if req.workers < 1:
         raise ScodError("--workers must be >= 1")
     _check_layout(req)
+    previous = previous_manifest(req)
+    repaired = stale_files(req.out, previous) if previous else []
+    for p in repaired:
+        p.unlink()
     todo = pending_shards(req)
     cache = RowCache(req.out)
     cached = {k for j in todo for k in _shard_range(req, j) if cache.has(k)}
@@ -226,17 +261,26 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
         if pool is not None:
             pool.terminate()
         bar.close()
-    return dict(finalize(req), generated=len(indices), reused_rows=len(cached))
+    return dict(finalize(req, previous), generated=len(indices), reused_rows=len(cached),
+                repaired=[str(p) for p in repaired])
 
 
-def finalize(req: GenerateRequest) -> dict:
-    """Manifest + card if every shard of the split exists; else report what is missing."""
+def finalize(req: GenerateRequest, previous: dict | None = None) -> dict:
+    """Manifest + card if every shard of the split exists; else report what is missing.
+
+    A ``previous`` manifest that still matches every file is kept as it is (creation date
+    and sha256 unchanged, so results that name it stay valid).
+    """
     from .dataset_writer import outcome_counts, shard_name, write_card, write_manifest
 
     files = [req.out / "data" / shard_name(req.spec.name, j, req.n_shards) for j in range(req.n_shards)]
     missing = [p.name for p in files if not p.exists()]
     if missing:
         return {"complete": False, "missing": missing}
+    if previous is not None and manifest_holds(req.out, previous):
+        if not (req.out / "README.md").is_file():
+            write_card(req.out, req.spec, req.n_tuples, previous["outcome_counts"])
+        return {"complete": True, "files": [str(p) for p in files], "manifest_kept": True}
     info = _info_from_shard(files[0])
     from .doctor import mesa_version
 
@@ -244,7 +288,7 @@ def finalize(req: GenerateRequest) -> dict:
     counts = outcome_counts(files)
     write_manifest(req.out, req.spec, req.size_name, req.n_tuples, files, counts, renderer, info.get("software", {}))
     write_card(req.out, req.spec, req.n_tuples, counts)
-    return {"complete": True, "files": [str(p) for p in files]}
+    return {"complete": True, "files": [str(p) for p in files], "manifest_kept": False}
 
 
 def _info_from_shard(path: Path) -> dict:

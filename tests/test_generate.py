@@ -74,6 +74,27 @@ def test_rerun_after_a_kill_regenerates_only_missing_shards_byte_identically(ref
     assert sorted((out / "data").glob("*.parquet"))[0].stat().st_mtime_ns == keep
 
 
+def test_rerun_on_a_finished_split_generates_nothing_and_keeps_its_manifest(reference, tmp_path):
+    out = tmp_path / "done"
+    shutil.copytree(reference, out)
+    result = generate_split(_req(out), progress=False)
+    assert result["generated"] == 0 and result["repaired"] == [] and result["manifest_kept"]
+    assert (out / "manifest.json").read_bytes() == (reference / "manifest.json").read_bytes()
+
+
+def test_rerun_on_a_finished_split_regenerates_a_corrupted_shard_and_keeps_its_manifest(reference, tmp_path):
+    out = tmp_path / "corrupted"
+    shutil.copytree(reference, out)
+    victim = sorted((out / "data").glob("*.parquet"))[1]
+    data = bytearray(victim.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    victim.write_bytes(bytes(data))
+    result = generate_split(_req(out), progress=False)
+    assert result["repaired"] == [str(victim)] and result["generated"] == SHARD
+    assert _shard_bytes(out) == _shard_bytes(reference)
+    assert (out / "manifest.json").read_bytes() == (reference / "manifest.json").read_bytes()
+
+
 def test_a_directory_with_another_shard_layout_is_refused(reference, tmp_path):
     out = tmp_path / "other"
     shutil.copytree(reference, out)
