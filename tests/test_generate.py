@@ -2,8 +2,10 @@
 
 import json
 import shutil
+from pathlib import Path
 
 import datasets
+import pyarrow.parquet as pq
 import pytest
 
 from scod_bench.dataset_writer import sha256_of
@@ -34,6 +36,14 @@ def test_split_loads_with_datasets_from_the_directory_and_as_parquet(reference):
     assert row["id"] == "v1/test-id/000000" and row["obs1"].size == (128, 128) and row["mask1"].mode == "1"
     pq = datasets.load_dataset("parquet", data_files=str(reference / "data" / "*.parquet"), split="train")
     assert len(pq) == N
+
+
+def test_v1_tuples_are_those_v1_was_published_with(reference):
+    """Sampling and labels of v1 are frozen: rows 0-3 equal the recorded rows of the full split."""
+    recorded = json.loads((Path(__file__).parent / "data" / "v1_test-id_rows_0-3.json").read_text())["rows"]
+    keys = list(recorded[0])
+    rows = [r for p in sorted((reference / "data").glob("*.parquet")) for r in pq.read_table(p, columns=keys).to_pylist()]
+    assert rows == recorded
 
 
 def test_tuples_have_their_target_outcome_and_are_unambiguous(reference):
