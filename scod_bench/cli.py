@@ -344,7 +344,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "Deterministic (tuple i depends only on version, split and i), sharded "
                                      "and resumable: run the same command again after a kill.")
     gen.add_argument("--split", required=True, help="split name, e.g. train, val, test-id, test-gen")
-    gen.add_argument("--version", default="v1", help="dataset version (default: v1)")
+    gen.add_argument("--version", default="v1",
+                     help="dataset version, optionally +variant: v1+res256 renders the same tuples at 256x256 "
+                          "(variants in splits/<version>/variants/; default: v1)")
     gen.add_argument("--size", default="mini", help="mini, full or a number of tuples (default: mini)")
     gen.add_argument("--out", type=Path, required=True, help="split directory (created; resumed if present)")
     gen.add_argument("--workers", type=int, default=1, help="worker processes, one simulator each (default: 1)")

@@ -70,7 +70,7 @@ def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = Fal
         except SamplingError:
             continue
         if t.outcome == plan.target and not (spec.exclude_ambiguous and t.ambiguous):
-            t.meta.update(id=plan.tuple_id, attempt=attempt, split=spec.name, version=spec.version)
+            t.meta.update(id=plan.tuple_id, attempt=attempt, split=spec.name, version=spec.data_version)
             return t
     raise SamplingError(f"{plan.tuple_id}: no '{plan.target}' tuple in {spec.max_attempts} attempts "
                         f"(scene {plan.family}/{plan.scene_seed})")
@@ -82,15 +82,22 @@ _SESSION = None
 
 
 def _session_for(spec: SplitSpec):
-    """The process's simulator session (one per worker, reused for every tuple)."""
+    """The process's simulator session (one per worker, reused for every tuple of splits with
+    the same camera; a split with another field of view or resolution gets a new one)."""
     global _SESSION
+    from .sim.session import CameraConfig
+
+    camera = CameraConfig(spec.fov_deg, spec.resolution)
+    if _SESSION is not None and _SESSION.camera != camera:  # another split in the same process
+        _SESSION.close()
+        _SESSION = None
     if _SESSION is None:
         from .sim.layout import SceneConfig, build_layout
-        from .sim.session import CameraConfig, SimSession
+        from .sim.session import SimSession
 
         first = plan_tuple(spec, 0)
         layout = build_layout(SceneConfig(first.family, first.scene_seed, spec.palettes, spec.object_set))
-        _SESSION = SimSession(layout, CameraConfig(spec.fov_deg, spec.resolution))
+        _SESSION = SimSession(layout, camera)
         # ManiSkill runs gc.collect() on every scene rebuild (once per tuple); traversing
         # torch's and SAPIEN's long-lived objects each time cost ~0.25 s. Freezing them once
         # leaves per-scene garbage collectable and does not touch the simulation.
@@ -189,7 +196,7 @@ def previous_manifest(req: GenerateRequest) -> dict | None:
     except (OSError, json.JSONDecodeError):
         return None
     paths = [f"data/{shard_name(req.spec.name, j, req.n_shards)}" for j in range(req.n_shards)]
-    same = (m.get("version"), m.get("split"), m.get("size")) == (req.spec.version, req.spec.name, req.n_tuples)
+    same = (m.get("version"), m.get("split"), m.get("size")) == (req.spec.data_version, req.spec.name, req.n_tuples)
     return m if same and [e.get("path") for e in m.get("files", [])] == paths else None
 
 

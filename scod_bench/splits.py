@@ -4,13 +4,19 @@ A spec names everything that shapes a split; tuple *i* of a split is a pure
 function of (version, split name, i): its scene, its target outcome and the
 seeds of its attempts all derive from those three values (``plan_tuple``).
 No simulator import.
+
+A *variant* changes how a version's splits are rendered, not what is sampled:
+``splits/<version>/variants/<name>.json`` overrides spec fields (``resolution``),
+and ``load_spec(split, "v1+res256")`` applies it. A variant's tuples use the same
+seeds as the base version (same scenes, start states and action sequences); their
+ids, manifest and card carry the variant's version label (``v1+res256``).
 """
 
 from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -20,6 +26,8 @@ from .seeding import derive_seed, rng_for
 from .tuples import OUTCOMES
 
 KINDS = ("procedural", "sc-experiment")
+VARIANT_SEP = "+"
+VARIANT_FIELDS = ("resolution",)  # what a variant may override
 
 
 def splits_dir() -> Path:
@@ -53,6 +61,7 @@ class SplitSpec:
     tuples_per_scene: int
     shard_size: int
     max_attempts: int
+    variant: str | None = None  # e.g. "res256": fields overridden by splits/<version>/variants/<variant>.json
 
     def size(self, size: str | int) -> int:
         """Number of tuples for ``size`` ("mini", "full" or an integer)."""
@@ -66,21 +75,54 @@ class SplitSpec:
         return self.sizes[size]
 
     @property
+    def data_version(self) -> str:
+        """Version label of the data: ``v1``, or ``v1+res256`` for a variant (seeds use ``version``)."""
+        return f"{self.version}{VARIANT_SEP}{self.variant}" if self.variant else self.version
+
+    @property
     def dataset_id(self) -> str:
-        return f"{self.version}/{self.name}"
+        return f"{self.data_version}/{self.name}"
+
+
+def parse_version(version: str) -> tuple[str, str | None]:
+    """``"v1+res256"`` -> ``("v1", "res256")``; ``"v1"`` -> ``("v1", None)``."""
+    base, sep, variant = version.partition(VARIANT_SEP)
+    if sep and not variant:
+        raise ConfigError(f"version '{version}' names no variant after '{VARIANT_SEP}'; e.g. v1{VARIANT_SEP}res256")
+    return base, (variant or None)
 
 
 def list_splits(version: str = "v1") -> list[str]:
-    d = splits_dir() / version
+    d = splits_dir() / parse_version(version)[0]
     return sorted(p.stem for p in d.glob("*.json")) if d.is_dir() else []
 
 
-def load_spec(name: str, version: str = "v1") -> SplitSpec:
-    """Load and validate ``splits/<version>/<name>.json``."""
-    path = splits_dir() / version / f"{name}.json"
+def list_variants(version: str = "v1") -> list[str]:
+    d = splits_dir() / parse_version(version)[0] / "variants"
+    return sorted(p.stem for p in d.glob("*.json")) if d.is_dir() else []
+
+
+def _variant_overrides(base: str, variant: str) -> dict:
+    path = splits_dir() / base / "variants" / f"{variant}.json"
     if not path.exists():
-        known = ", ".join(list_splits(version)) or "none"
-        raise ConfigError(f"unknown split '{name}' in version '{version}' (known: {known})")
+        known = ", ".join(f"{base}{VARIANT_SEP}{v}" for v in list_variants(base)) or "none"
+        raise ConfigError(f"unknown variant '{variant}' of version '{base}' (known: {known})")
+    d = json.loads(path.read_text())
+    overrides = d.get("overrides", {})
+    bad = sorted(set(overrides) - set(VARIANT_FIELDS))
+    if d.get("name") != variant or bad or not overrides:
+        raise ConfigError(f"{path}: needs \"name\": \"{variant}\" and \"overrides\" of some of {VARIANT_FIELDS}"
+                          + (f" (not {bad})" if bad else ""))
+    return {"resolution": int(overrides["resolution"])} if "resolution" in overrides else {}
+
+
+def load_spec(name: str, version: str = "v1") -> SplitSpec:
+    """Load and validate ``splits/<version>/<name>.json`` (``version`` may name a variant: ``v1+res256``)."""
+    base, variant = parse_version(version)
+    path = splits_dir() / base / f"{name}.json"
+    if not path.exists():
+        known = ", ".join(list_splits(base)) or "none"
+        raise ConfigError(f"unknown split '{name}' in version '{base}' (known: {known})")
     d = json.loads(path.read_text())
     spec = SplitSpec(
         name=d["name"], version=d["version"], kind=d["kind"], generator_version=d["generator_version"],
@@ -92,7 +134,7 @@ def load_spec(name: str, version: str = "v1") -> SplitSpec:
         shard_size=int(d["shard_size"]), max_attempts=int(d["max_attempts"]),
     )
     _validate(spec, path)
-    return spec
+    return replace(spec, variant=variant, **_variant_overrides(base, variant)) if variant else spec
 
 
 def _validate(spec: SplitSpec, path: Path) -> None:

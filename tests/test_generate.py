@@ -46,6 +46,20 @@ def test_v1_tuples_are_those_v1_was_published_with(reference):
     assert rows == recorded
 
 
+def test_the_256_variant_renders_the_same_experiment_at_256_in_the_same_process(reference, tmp_path):
+    from scod_bench.torch_dataset import SCODDataset
+
+    out = tmp_path / "res256"
+    generate_split(GenerateRequest(load_spec("test-id", "v1+res256"), "custom", 1, out), progress=False)
+    assert json.loads((out / "manifest.json").read_text())["version"] == "v1+res256"
+    item = SCODDataset(out)[0]
+    assert item["id"] == "v1+res256/test-id/000000" and tuple(item["obs1"].shape) == (3, 256, 256)
+    recorded = json.loads((Path(__file__).parent / "data" / "v1_test-id_rows_0-3.json").read_text())["rows"][0]
+    keys = ["outcome", "seed", "attempt", "actions", "permutation", "start_pose"]
+    row = pq.read_table(next((out / "data").glob("*.parquet")), columns=keys).to_pylist()[0]
+    assert row == {k: recorded[k] for k in keys}
+
+
 def test_tuples_have_their_target_outcome_and_are_unambiguous(reference):
     ds = datasets.load_dataset(str(reference), split="test_id")
     spec = load_spec("test-id")

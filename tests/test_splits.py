@@ -5,7 +5,7 @@ import collections
 import pytest
 
 from scod_bench.errors import ConfigError
-from scod_bench.splits import list_splits, load_spec, plan_tuple, target_outcome
+from scod_bench.splits import list_splits, list_variants, load_spec, plan_tuple, target_outcome
 
 V1 = ["train", "val", "test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov"]
 
@@ -50,3 +50,23 @@ def test_unknown_split_and_bad_size_name_the_choices():
         load_spec("test-unicorn")
     with pytest.raises(ConfigError, match="mini"):
         load_spec("val").size("huge")
+
+
+def test_the_256_variant_renders_every_v1_split_with_the_same_plans_and_seeds():
+    assert list_variants("v1") == ["res256"]
+    for name in list_splits("v1"):
+        base, hi = load_spec(name, "v1"), load_spec(name, "v1+res256")
+        assert (base.resolution, hi.resolution) == (128, 256) and hi.data_version == "v1+res256"
+        assert hi.fov_deg == base.fov_deg and hi.sizes == base.sizes
+        for i in (0, 7, 123):
+            a, b = plan_tuple(base, i), plan_tuple(hi, i)
+            assert (a.family, a.scene_seed, a.target) == (b.family, b.scene_seed, b.target)
+            assert a.attempt_seed(base, 3) == b.attempt_seed(hi, 3)
+            assert b.tuple_id == f"v1+res256/{name}/{i:06d}"
+
+
+def test_an_unknown_or_empty_variant_names_the_known_ones():
+    with pytest.raises(ConfigError, match=r"unknown variant 'res512'.*v1\+res256"):
+        load_spec("test-id", "v1+res512")
+    with pytest.raises(ConfigError, match="names no variant"):
+        load_spec("test-id", "v1+")
