@@ -12,6 +12,7 @@ import datasets
 import pytest
 
 from scod_bench.download import DownloadError, DownloadRequest, download_split
+from corrupting import flip_middle_byte
 
 
 @pytest.fixture(scope="module")
@@ -64,9 +65,7 @@ def test_flipped_byte_fails_naming_the_file_and_leaves_no_bad_file(root, tmp_pat
     bad_root = tmp_path / "bad"
     shutil.copytree(root, bad_root)
     victim = sorted((bad_root / "v1" / "mini" / "test-id" / "data").glob("*.parquet"))[1]
-    data = bytearray(victim.read_bytes())
-    data[len(data) // 2] ^= 0xFF
-    victim.write_bytes(bytes(data))
+    flip_middle_byte(victim)
     out = tmp_path / "dl"
     with pytest.raises(DownloadError, match=victim.name + ".*sha256"):
         download_split(_req(out, str(bad_root)), progress=False)

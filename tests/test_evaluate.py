@@ -13,6 +13,7 @@ from scod_bench.evaluate import EvaluationError, evaluate, format_report, load_g
 from scod_bench.metrics import OutcomeRule
 from scod_bench.predictions import PredictionError, PredictionWriter, load_schema
 from scod_bench.rle import encode
+from corrupting import flip_middle_byte
 
 COVERAGE_STATS = Path(__file__).parent / "data" / "mask_coverage_v1_mini.json"
 HEADLINE = ("movable_iou", "immovable_accuracy", "free_space_accuracy")
@@ -173,8 +174,6 @@ def test_a_corrupted_split_file_is_refused(generated_split, gt, tmp_path):
     copy = tmp_path / "split"
     shutil.copytree(generated_split, copy)
     shard = sorted((copy / "data").glob("*.parquet"))[0]
-    data = bytearray(shard.read_bytes())
-    data[len(data) // 2] ^= 0xFF
-    shard.write_bytes(bytes(data))
+    flip_middle_byte(shard)
     with pytest.raises(EvaluationError, match="sha256 mismatch"):
         evaluate(_write(tmp_path / "p.jsonl", gt), copy)

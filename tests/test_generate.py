@@ -12,6 +12,7 @@ from scod_bench.dataset_writer import sha256_of
 from scod_bench.errors import ScodError
 from scod_bench.generate import GenerateRequest, generate_split
 from scod_bench.splits import load_spec, target_outcome
+from corrupting import flip_middle_byte
 
 N, SHARD = 4, 2
 
@@ -110,9 +111,7 @@ def test_rerun_on_a_finished_split_regenerates_a_corrupted_shard_and_keeps_its_m
     out = tmp_path / "corrupted"
     shutil.copytree(reference, out)
     victim = sorted((out / "data").glob("*.parquet"))[1]
-    data = bytearray(victim.read_bytes())
-    data[len(data) // 2] ^= 0xFF
-    victim.write_bytes(bytes(data))
+    flip_middle_byte(victim)
     result = generate_split(_req(out), progress=False)
     assert result["repaired"] == [str(victim)] and result["generated"] == SHARD
     assert _shard_bytes(out) == _shard_bytes(reference)
