@@ -12,13 +12,9 @@ import json
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-def _cell(m: dict, pct: bool) -> str:
-    if m["value"] is None:
-        return "–"
-    if pct:
-        return f"{100 * m['value']:.1f} % [{100 * m['ci'][0]:.1f}, {100 * m['ci'][1]:.1f}]"
-    return f"{m['value']:.3f} [{m['ci'][0]:.3f}, {m['ci'][1]:.3f}]"
+from scod_bench.leaderboard import format_metric  # noqa: E402
 
 
 def main(paths: list[str]) -> int:
@@ -28,9 +24,9 @@ def main(paths: list[str]) -> int:
         r = json.loads(Path(p).read_text())
         method = Path(p).name.split("--")[0]
         d, m = r["dataset"], r["metrics"]
-        swap = _cell(m["swap_mask_consistency"], False) if "swap_mask_consistency" in m else "–"
-        print(f"| {method} | {d['split']} ({d['size']}) | {_cell(m['movable_iou'], False)} | "
-              f"{_cell(m['immovable_accuracy'], True)} | {_cell(m['free_space_accuracy'], True)} | {swap} |")
+        swap = format_metric(m["swap_mask_consistency"], False) if "swap_mask_consistency" in m else "–"
+        print(f"| {method} | {d['split']} ({d['size']}) | {format_metric(m['movable_iou'], False)} | "
+              f"{format_metric(m['immovable_accuracy'], True)} | {format_metric(m['free_space_accuracy'], True)} | {swap} |")
     return 0
 
 
