@@ -47,7 +47,7 @@ def test_v1_tuples_are_those_v1_was_published_with(reference):
     assert rows == recorded
 
 
-def test_the_256_variant_renders_the_same_experiment_at_256_in_the_same_process(reference, tmp_path):
+def test_the_256_variant_renders_the_same_experiment_and_the_process_switches_sessions_cleanly(reference, tmp_path):
     from scod_bench.torch_dataset import SCODDataset
 
     out = tmp_path / "res256"
@@ -59,6 +59,10 @@ def test_the_256_variant_renders_the_same_experiment_at_256_in_the_same_process(
     keys = ["outcome", "seed", "attempt", "actions", "permutation", "start_pose"]
     row = pq.read_table(next((out / "data").glob("*.parquet")), columns=keys).to_pylist()[0]
     assert row == {k: recorded[k] for k in keys}
+    back = tmp_path / "back-to-128"  # the process's next 128x128 session writes the same bytes as the first
+    generate_split(_req(back, shard=(0, 2)), progress=False)
+    name = sorted((reference / "data").glob("*.parquet"))[0].name
+    assert (back / "data" / name).read_bytes() == (reference / "data" / name).read_bytes()
 
 
 def test_tuples_have_their_target_outcome_and_are_unambiguous(reference):

@@ -7,6 +7,7 @@ save/restore it, send commands, let the robot settle and capture the camera.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -35,8 +36,13 @@ VULKAN_FIX = ("install Mesa lavapipe >= 24.3 (Debian 13: mesa-vulkan-drivers; De
               "mesa-vulkan-drivers from bookworm-backports), or run `make setup`; `scod-bench doctor` checks it")
 
 
+@functools.lru_cache(maxsize=1)
 def check_renderer() -> str:
-    """Name of the Vulkan device SAPIEN renders with; raises RendererUnavailable if there is none."""
+    """Name of the Vulkan device SAPIEN renders with; raises RendererUnavailable if there is none.
+
+    Asked once per process: after ManiSkill has built an environment, a new
+    ``RenderSystem()`` reports the device as ``"cpu"`` instead of its name (seen here),
+    which would make a second session's rows differ from the first's."""
     import sapien
 
     ensure_runtime_dir()
