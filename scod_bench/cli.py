@@ -286,7 +286,7 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_submit(args) -> int:
-    from .leaderboard import Method, Submission, submit
+    from .leaderboard import Method, Submission, format_metric, submit
 
     official = {"yes": True, "no": False}[args.official_train]
     sub = Submission(args.predictions, args.data, Method(args.name, args.description, args.url, args.parameters),
@@ -294,8 +294,8 @@ def cmd_submit(args) -> int:
     entry = submit(sub, args.leaderboard)
     m, d = entry["metrics"], entry["dataset"]
     print(f"added {entry['method']['name']!r} on {d['version']}/{d['split']} ({d['size']} tuples) to "
-          f"{args.leaderboard}: movable IoU {m['movable_iou']['value']}, immovable acc "
-          f"{m['immovable_accuracy']['value']}, free-space acc {m['free_space_accuracy']['value']}")
+          f"{args.leaderboard}: movable IoU {format_metric(m['movable_iou'], False)}, immovable acc "
+          f"{format_metric(m['immovable_accuracy'], True)}, free-space acc {format_metric(m['free_space_accuracy'], True)}")
     return 0
 
 

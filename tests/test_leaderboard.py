@@ -113,6 +113,7 @@ def test_two_concurrent_submits_both_land(preds, generated_split, tmp_path):
                               text=True) for f in ("gt.jsonl", "empty.jsonl")]
     outs = [p.communicate(timeout=300) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], outs
+    assert "movable IoU 1.000 [1.000, 1.000], immovable acc 100.0 %" in outs[0][0]  # the ground truth's scores
     names = {e["method"]["name"] for e in load(lb)["entries"] if e["kind"] == "evaluated"}
     assert names == {"gt.jsonl", "empty.jsonl"}
 
