@@ -268,15 +268,17 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
         if pool is not None:
             pool.terminate()
         bar.close()
-    return dict(finalize(req, previous), generated=len(indices), reused_rows=len(cached),
+    untouched = previous is not None and not (repaired or indices or cached)  # every shard re-hashed above
+    return dict(finalize(req, previous, verified=untouched), generated=len(indices), reused_rows=len(cached),
                 repaired=[str(p) for p in repaired])
 
 
-def finalize(req: GenerateRequest, previous: dict | None = None) -> dict:
+def finalize(req: GenerateRequest, previous: dict | None = None, verified: bool = False) -> dict:
     """Manifest + card if every shard of the split exists; else report what is missing.
 
     A ``previous`` manifest that still matches every file is kept as it is (creation date
-    and sha256 unchanged, so results that name it stay valid).
+    and sha256 unchanged, so results that name it stay valid); ``verified`` says the files
+    were just checked against it, so they are not hashed again.
     """
     from .dataset_writer import outcome_counts, shard_name, write_card, write_manifest
 
@@ -284,7 +286,7 @@ def finalize(req: GenerateRequest, previous: dict | None = None) -> dict:
     missing = [p.name for p in files if not p.exists()]
     if missing:
         return {"complete": False, "missing": missing}
-    if previous is not None and manifest_holds(req.out, previous):
+    if previous is not None and (verified or manifest_holds(req.out, previous)):
         if not (req.out / "README.md").is_file():
             write_card(req.out, req.spec, req.n_tuples, previous["outcome_counts"])
         return {"complete": True, "files": [str(p) for p in files], "manifest_kept": True}
