@@ -14,7 +14,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scod_bench.leaderboard import format_metric  # noqa: E402
+from scod_bench.evaluation.leaderboard import format_metric  # noqa: E402
 
 
 def main(paths: list[str]) -> int:

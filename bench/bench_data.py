@@ -4,7 +4,7 @@ Usage: python bench/bench_data.py SPLIT_DIR [--repeats N] [--shards K]
 
 raw read   : pyarrow reads the four image columns of every row (bytes only, no decoding)
 raw decode : the same plus OpenCV decoding of the four PNGs per row (the adapter's floor)
-adapter    : scod_bench.torch_dataset.SCODDataset, item by item (decoded tensors)
+adapter    : scod_bench.data.torch_dataset.SCODDataset, item by item (decoded tensors)
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import pyarrow.parquet as pq
 
-from scod_bench.torch_dataset import SCODDataset
+from scod_bench.data.torch_dataset import SCODDataset
 
 IMAGES = ["obs1", "obs2", "mask1", "mask2"]
 

@@ -28,9 +28,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scod_bench.dataset_writer import parquet_rows, sha256_of  # noqa: E402
-from scod_bench.evaluate import EvalConfig, evaluate, load_ground_truth, score_predictions  # noqa: E402
-from scod_bench.predictions import PredictionWriter  # noqa: E402
+from scod_bench.data.manifest import sha256_of  # noqa: E402
+from scod_bench.evaluation.evaluate import EvalConfig, evaluate, load_ground_truth, score_predictions  # noqa: E402
+from scod_bench.evaluation.predictions import PredictionWriter  # noqa: E402
+from scod_bench.generation.dataset_writer import parquet_rows  # noqa: E402
 
 
 def tile_split(src: Path, n: int, out: Path) -> Path:

@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from scod_bench.experiment import ExperimentConfig, run_sc_experiment
-from scod_bench.procedural import run_procedural_tuple
+from scod_bench.generation.experiment import ExperimentConfig, run_sc_experiment
+from scod_bench.generation.procedural import run_procedural_tuple
 from scod_bench.sim.layout import SceneConfig, build_layout
 from scod_bench.sim.session import CameraConfig, SimSession, check_renderer
 

@@ -18,8 +18,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scod_bench.generate import GenerateRequest, generate_split  # noqa: E402
-from scod_bench.splits import load_spec  # noqa: E402
+from scod_bench.generation.generate import GenerateRequest, generate_split  # noqa: E402
+from scod_bench.generation.splits import load_spec  # noqa: E402
 
 
 def run(split: str, n: int, workers: int, out: Path) -> float:

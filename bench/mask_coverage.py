@@ -12,20 +12,20 @@ is this output for the v1 mini suite, read by the evaluator's threshold test).
 from __future__ import annotations
 
 import argparse
-from dataclasses import asdict
 import json
 import sys
 import tempfile
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scod_bench.evaluate import evaluate, load_ground_truth  # noqa: E402
-from scod_bench.predictions import PredictionWriter  # noqa: E402
-from scod_bench.metrics import OutcomeRule  # noqa: E402
-from scod_bench.tuples import OUTCOMES  # noqa: E402
+from scod_bench.core.tuples import OUTCOMES  # noqa: E402
+from scod_bench.evaluation.evaluate import evaluate, load_ground_truth  # noqa: E402
+from scod_bench.evaluation.metrics import OutcomeRule  # noqa: E402
+from scod_bench.evaluation.predictions import PredictionWriter  # noqa: E402
 
 
 def split_stats(directory: Path) -> dict:

@@ -14,7 +14,7 @@ import collections
 
 import numpy as np
 
-from scod_bench.experiment import ActionConfig, ExperimentConfig, run_sc_experiment
+from scod_bench.generation.experiment import ActionConfig, ExperimentConfig, run_sc_experiment
 from scod_bench.sim.layout import SceneConfig, build_layout
 from scod_bench.sim.session import SimSession
 

@@ -5,7 +5,7 @@
 #   3. torch==2.13.0 (pinned: an unpinned torch pulls a multi-GB CUDA build),
 #   4. the package with its [sim,train,dev] extras.
 # Re-running it does nothing that is already done.
-set -euo pipefail
+
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$ROOT/.venv"
@@ -21,6 +21,59 @@ mesa_version() {
 }
 
 version_ge() { [ "$(printf '%s\n%s\n' "$2" "$1" | sort -V | head -n1)" = "$2" ]; }
+
+apt_source_files() {
+  # The machine's configured apt source files (one-line .list and deb822 .sources), not disabled copies.
+  local f
+  for f in /etc/apt/sources.list.d/*.list /etc/apt/sources.list.d/*.sources; do
+    [ -f "$f" ] && printf '%s\n' "$f"
+  done
+  return 0
+}
+
+backports_line() {
+  # backports_line CODENAME FILE...: a one-line apt source for CODENAME-backports built from the first
+  # enabled "deb" entry for suite CODENAME in FILE... (one-line .list or deb822 .sources format), reusing
+  # its URI and its signed-by keyring, so the machine's own mirror serves backports. Fails if none.
+  local codename="$1"; shift
+  awk -v want="$codename" '
+    function emit(uri, key) {
+      opts = (key != "" && key !~ /BEGIN PGP/) ? "[signed-by=" key "] " : ""
+      print "deb " opts uri " " want "-backports main"; found = 1; exit
+    }
+    function flush(   n, s, i, u) {
+      if (types ~ /(^|[ \t])deb([ \t]|$)/ && tolower(enabled) != "no" && uris != "") {
+        n = split(suites, s, /[ \t]+/)
+        for (i = 1; i <= n; i++) if (s[i] == want) { split(uris, u, /[ \t]+/); emit(u[1], signed) }
+      }
+      types = uris = suites = signed = enabled = ""; field = ""
+    }
+    FNR == 1 { flush(); deb822 = (FILENAME ~ /\.sources$/) }
+    deb822 {
+      if ($0 ~ /^[ \t]*#/) next
+      if ($0 ~ /^[ \t]*$/) { flush(); next }
+      if ($0 ~ /^[ \t]/) { next }                       # continuation (e.g. an inline key): skip
+      k = tolower($0); sub(/:.*/, "", k); v = $0; sub(/^[^:]*:[ \t]*/, "", v); sub(/[ \t]+$/, "", v)
+      if (k == "types") types = v; else if (k == "uris") uris = v; else if (k == "suites") suites = v
+      else if (k == "signed-by") signed = v; else if (k == "enabled") enabled = v
+      next
+    }
+    {
+      line = $0; sub(/#.*/, "", line)
+      if (line !~ /^[ \t]*deb[ \t]/) next
+      key = ""
+      if (match(line, /\[[^]]*\]/)) {
+        o = substr(line, RSTART + 1, RLENGTH - 2); line = substr(line, 1, RSTART - 1) " " substr(line, RSTART + RLENGTH)
+        n = split(o, kv, /[ \t]+/)
+        for (i = 1; i <= n; i++) if (kv[i] ~ /^signed-by=/) { key = kv[i]; sub(/^signed-by=/, "", key) }
+      }
+      n = split(line, w, /[ \t]+/); j = 0
+      for (i = 1; i <= n; i++) if (w[i] != "") f[++j] = w[i]
+      if (j >= 3 && f[3] == want) emit(f[2], key)
+    }
+    END { if (!found) flush(); if (!found) exit 1 }
+  ' "$@"
+}
 
 install_vulkan() {
   local have
@@ -41,10 +94,13 @@ install_vulkan() {
   export DEBIAN_FRONTEND=noninteractive
   case "${VERSION_CODENAME:-}" in
     bookworm)
-      local list=/etc/apt/sources.list.d/scod-bench-bookworm-backports.list
-      if ! grep -rqs "bookworm-backports" /etc/apt/sources.list /etc/apt/sources.list.d/; then
-        say "adding bookworm-backports source ($list)"
-        echo "deb http://deb.debian.org/debian bookworm-backports main" > "$list.tmp"
+      local list=/etc/apt/sources.list.d/scod-bench-bookworm-backports.list line
+      if ! grep -qs "bookworm-backports" /etc/apt/sources.list $(apt_source_files); then
+        # shellcheck disable=SC2046
+        line="$(backports_line bookworm /etc/apt/sources.list $(apt_source_files))" \
+          || die "no 'deb ... bookworm' entry in the apt sources to derive bookworm-backports from; add bookworm-backports yourself (or install mesa-vulkan-drivers >= $MESA_MIN), then re-run"
+        say "adding bookworm-backports source ($list): $line"
+        echo "$line" > "$list.tmp"
         mv "$list.tmp" "$list"
       fi
       apt-get update -qq
@@ -107,7 +163,15 @@ install_packages() {
   echo "$key" > "$stamp"
 }
 
-install_vulkan
-make_venv
-install_packages
-say "ready: $VENV"
+main() {
+  set -euo pipefail
+  install_vulkan
+  make_venv
+  install_packages
+  say "ready: $VENV"
+}
+
+# Sourcing the script (tests) defines the functions without running anything.
+if [ "${BASH_SOURCE[0]}" = "$0" ]; then
+  main "$@"
+fi

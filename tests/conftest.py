@@ -31,8 +31,8 @@ def session(default_layout):
 @pytest.fixture(scope="session")
 def generated_root(tmp_path_factory):
     """A source tree <root>/v1/mini/test-id/ with a freshly generated 4-tuple split (2 shards)."""
-    from scod_bench.generate import GenerateRequest, generate_split
-    from scod_bench.splits import load_spec
+    from scod_bench.generation.generate import GenerateRequest, generate_split
+    from scod_bench.generation.splits import load_spec
 
     root = tmp_path_factory.mktemp("generated")
     generate_split(GenerateRequest(load_spec("test-id"), "mini", 4, root / "v1" / "mini" / "test-id", shard_size=2),

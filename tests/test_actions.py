@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from scod_bench.errors import ConfigError, SamplingError
-from scod_bench.experiment import ActionConfig, sample_actions, violates_limits
-from scod_bench.seeding import rng_for
+from scod_bench.core.errors import ConfigError, SamplingError
+from scod_bench.core.seeding import rng_for
+from scod_bench.generation.experiment import ActionConfig, sample_actions, violates_limits
 from scod_bench.sim.dofs import resolve_dofs
 
 PAN_LIMITS = np.array([[-1.6056, 1.6056]])

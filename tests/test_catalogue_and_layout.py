@@ -3,7 +3,7 @@
 import pytest
 
 from scod_bench.catalogue import load_catalogue
-from scod_bench.errors import CatalogueError, ConfigError
+from scod_bench.core.errors import CatalogueError, ConfigError
 from scod_bench.sim.layout import SceneConfig, build_layout
 
 

@@ -4,9 +4,9 @@ import subprocess
 import sys
 
 PURE_MODULES = ["scod_bench.catalogue", "scod_bench.sim.layout", "scod_bench.sim.start", "scod_bench.sim.state",
-                "scod_bench.label", "scod_bench.tuple_io", "scod_bench.tuples", "scod_bench.seeding", "scod_bench.cli",
-                "scod_bench.rle", "scod_bench.metrics", "scod_bench.predictions", "scod_bench.evaluate",
-                "scod_bench.leaderboard", "scod_bench.download", "scod_bench.show", "scod_bench.publish"]
+                "scod_bench.generation.label", "scod_bench.generation.tuple_io", "scod_bench.core.tuples", "scod_bench.core.seeding", "scod_bench.cli",
+                "scod_bench.evaluation.rle", "scod_bench.evaluation.metrics", "scod_bench.evaluation.predictions", "scod_bench.evaluation.evaluate",
+                "scod_bench.evaluation.leaderboard", "scod_bench.data.download", "scod_bench.tools.show", "scod_bench.data.publish"]
 
 
 def test_pure_modules_do_not_import_the_simulator():
@@ -26,7 +26,7 @@ def test_core_dependencies_import_together():
 
 def test_model_training_and_prediction_do_not_import_the_simulator():
     mods = ["scod_bench.models", "scod_bench.models.naive", "scod_bench.models.flownet_s", "scod_bench.models.raft",
-            "scod_bench.train", "scod_bench.predict"]
+            "scod_bench.models.train", "scod_bench.models.predict"]
     code = ("import sys\n" + "".join(f"import {m}\n" for m in mods)
             + "print(','.join(m for m in ('sapien', 'mani_skill', 'gymnasium') if m in sys.modules))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from scod_bench.demo import DemoConfig, run_demo
-from scod_bench.immovable_map import MapConfig
-from scod_bench.leaderboard import load
+from scod_bench.evaluation.leaderboard import load
+from scod_bench.tools.demo import DemoConfig, run_demo
+from scod_bench.tools.immovable_map import MapConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINTS = ROOT / "baselines" / "checkpoints"

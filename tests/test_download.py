@@ -10,9 +10,9 @@ import threading
 
 import datasets
 import pytest
-
-from scod_bench.download import DownloadError, DownloadRequest, download_split
 from corrupting import flip_middle_byte
+
+from scod_bench.data.download import DownloadError, DownloadRequest, download_split
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +100,7 @@ def test_offline_hub_source_suggests_generate(tmp_path):
 
 def test_published_directory_is_a_download_mirror(generated_split, tmp_path):
     """publish copies a split to <root>/<version>/<size>/<split>; download from it verifies."""
-    from scod_bench.publish import PublishRequest, publish_split
+    from scod_bench.data.publish import PublishRequest, publish_split
 
     mirror = tmp_path / "mirror"
     where = publish_split(PublishRequest(generated_split, str(mirror)))
@@ -111,7 +111,7 @@ def test_published_directory_is_a_download_mirror(generated_split, tmp_path):
 
 
 def test_publish_refuses_a_corrupt_split_and_writes_nothing(generated_split, tmp_path):
-    from scod_bench.publish import PublishError, PublishRequest, publish_split
+    from scod_bench.data.publish import PublishError, PublishRequest, publish_split
 
     copy = tmp_path / "split"
     shutil.copytree(generated_split, copy)

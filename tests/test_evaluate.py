@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from scod_bench.evaluate import EvaluationError, evaluate, format_report, load_ground_truth
-from scod_bench.metrics import OutcomeRule
-from scod_bench.predictions import PredictionError, PredictionWriter, load_schema
-from scod_bench.rle import encode
 from corrupting import flip_middle_byte
+
+from scod_bench.evaluation.evaluate import EvaluationError, evaluate, format_report, load_ground_truth
+from scod_bench.evaluation.metrics import OutcomeRule
+from scod_bench.evaluation.predictions import PredictionError, PredictionWriter, load_schema
+from scod_bench.evaluation.rle import encode
 
 COVERAGE_STATS = Path(__file__).parent / "data" / "mask_coverage_v1_mini.json"
 HEADLINE = ("movable_iou", "immovable_accuracy", "free_space_accuracy")

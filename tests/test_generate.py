@@ -7,12 +7,12 @@ from pathlib import Path
 import datasets
 import pyarrow.parquet as pq
 import pytest
-
-from scod_bench.dataset_writer import sha256_of
-from scod_bench.errors import ScodError
-from scod_bench.generate import GenerateRequest, generate_split
-from scod_bench.splits import load_spec, target_outcome
 from corrupting import flip_middle_byte
+
+from scod_bench.core.errors import ScodError
+from scod_bench.data.manifest import sha256_of
+from scod_bench.generation.generate import GenerateRequest, generate_split
+from scod_bench.generation.splits import load_spec, target_outcome
 
 N, SHARD = 4, 2
 
@@ -48,7 +48,7 @@ def test_v1_tuples_are_those_v1_was_published_with(reference):
 
 
 def test_the_256_variant_renders_the_same_experiment_and_the_process_switches_sessions_cleanly(reference, tmp_path):
-    from scod_bench.torch_dataset import SCODDataset
+    from scod_bench.data.torch_dataset import SCODDataset
 
     out = tmp_path / "res256"
     generate_split(GenerateRequest(load_spec("test-id", "v1+res256"), "custom", 1, out), progress=False)

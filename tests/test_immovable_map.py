@@ -6,9 +6,17 @@ import json
 import cv2
 import pytest
 
-from scod_bench.immovable_map import (MapConfig, auroc, candidate_poses, oracle, position_means, run_map,
-                                      swept_hits_immovable, write_map)
 from scod_bench.sim.scripted import scripted_home
+from scod_bench.tools.immovable_map import (
+    MapConfig,
+    auroc,
+    candidate_poses,
+    oracle,
+    position_means,
+    run_map,
+    swept_hits_immovable,
+    write_map,
+)
 
 NEAR_WALL, OPEN = (2.0, 2.0, 0.1), (4.5, 1.0, 0.0)
 

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scod_bench.label import LabelConfig, changed_fraction, label_outcome, quat_angle_deg, state_verdict
+from scod_bench.generation.label import LabelConfig, changed_fraction, label_outcome, quat_angle_deg, state_verdict
 from scod_bench.sim.state import Frame, RobotState, WorldState
 
 H = W = 32

@@ -8,10 +8,20 @@ from pathlib import Path
 
 import pytest
 
-from scod_bench.evaluate import load_ground_truth
-from scod_bench.leaderboard import (LeaderboardError, Method, Submission, load, new_leaderboard, render,
-                                    render_html, render_markdown, submit, validate)
-from scod_bench.predictions import PredictionWriter
+from scod_bench.evaluation.evaluate import load_ground_truth
+from scod_bench.evaluation.leaderboard import (
+    LeaderboardError,
+    Method,
+    Submission,
+    load,
+    new_leaderboard,
+    render,
+    render_html,
+    render_markdown,
+    submit,
+    validate,
+)
+from scod_bench.evaluation.predictions import PredictionWriter
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -6,8 +6,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from scod_bench.metrics import (DIFFERENT, IDENTICAL, MOVED, BootstrapConfig, OutcomeRule, StratifiedBootstrap,
-                                balanced_accuracy, confusion, iou)
+from scod_bench.evaluation.metrics import (
+    DIFFERENT,
+    IDENTICAL,
+    MOVED,
+    BootstrapConfig,
+    OutcomeRule,
+    StratifiedBootstrap,
+    balanced_accuracy,
+    confusion,
+    iou,
+)
 
 pairs = st.tuples(st.integers(1, 16), st.integers(1, 16)).flatmap(
     lambda hw: st.tuples(arrays(np.bool_, hw), arrays(np.bool_, hw)))

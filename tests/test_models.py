@@ -9,16 +9,17 @@ import pytest
 import torch
 from killing import kill_when_exists
 
-from scod_bench.evaluate import evaluate
+from scod_bench.data.torch_dataset import SCODDataset
+from scod_bench.evaluation.evaluate import evaluate
+from scod_bench.evaluation.predictions import load_schema
 from scod_bench.models import build_model, list_models
 from scod_bench.models.base import final_logits
-from scod_bench.predict import write_predictions
-from scod_bench.predictions import load_schema
-from scod_bench.torch_dataset import SCODDataset
-from scod_bench.train import TrainRequest, load_model, model_checkpoint, train
+from scod_bench.models.checkpoint import load_model, model_checkpoint
+from scod_bench.models.predict import write_predictions
+from scod_bench.models.train import TrainRequest, train
 
 PARAMS = {"flownet-s": (38.0e6, 39.5e6), "flownet-s-small": (2.2e6, 2.6e6), "raft": (5.0e6, 5.5e6),
-          "raft-small": (0.9e6, 1.1e6), "naive": (0, 0)}
+          "raft-small": (0.9e6, 1.1e6), "naive": (0, 0), "aligned-subtraction": (0, 0), "diff-unet": (1.8e6, 2.1e6)}
 USER_MODEL = '''
 from dataclasses import dataclass
 import torch
@@ -61,7 +62,8 @@ def test_forward_on_a_128_batch_gives_two_full_resolution_logit_maps(name, batch
     assert final_logits(out).shape == (2, 2, 128, 128)
 
 
-@pytest.mark.parametrize("name, overrides, lr", [("flownet-s-small", {}, 1e-3), ("raft-small", {"iters": 3}, 1e-3)])
+@pytest.mark.parametrize("name, overrides, lr", [("flownet-s-small", {}, 1e-3), ("raft-small", {"iters": 3}, 1e-3),
+                                                ("diff-unet", {"width": 16}, 1e-2)])
 def test_a_few_steps_on_a_fixed_batch_reduce_the_loss(name, overrides, lr, batch):
     torch.manual_seed(0)
     model = build_model(name, overrides).train()
@@ -88,7 +90,7 @@ def test_checkpoint_round_trips_weights_and_config(tmp_path, batch):
 
 
 def test_a_checkpoint_for_another_model_is_refused(tmp_path):
-    from scod_bench.errors import ConfigError
+    from scod_bench.core.errors import ConfigError
 
     torch.save(model_checkpoint("naive", build_model("naive"), 0), tmp_path / "m.pt")
     with pytest.raises(ConfigError, match="is for model 'naive', not --model 'raft'"):
@@ -165,7 +167,7 @@ def test_a_killed_training_resumes_from_its_last_checkpoint_to_the_same_weights(
                          ids=lambda p: p.stem)
 def test_shipped_baseline_configs_are_valid(path):
     from scod_bench.models import list_models, make_config, resolve
-    from scod_bench.train import make_train_config, read_config_file
+    from scod_bench.models.train import make_train_config, read_config_file
 
     name = max((n for n in list_models() if path.stem.startswith(n)), key=len)  # <model>[-variant]-cpu.json
     model_over, train_over = read_config_file(path)
@@ -176,7 +178,7 @@ def test_shipped_baseline_configs_are_valid(path):
 
 def test_training_and_prediction_leave_subnormal_floats_on(tmp_path, generated_split):
     """CPU runs flush subnormals for speed inside train/predict only; the global flag is restored."""
-    from scod_bench.predict import PredictRequest, predict
+    from scod_bench.models.predict import PredictRequest, predict
 
     train(TrainRequest("raft-small", generated_split, tmp_path / "run", model_overrides={"iters": 1},
                        train_overrides={"steps": 1, "batch_size": 2}), progress=False)

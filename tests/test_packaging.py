@@ -31,13 +31,13 @@ def _run_installed(site: Path, code: str) -> dict:
 
 
 def test_wheel_ships_split_specs_and_schemas(wheel_site):
-    code = ("import json, scod_bench.splits as s, scod_bench.predictions as p, scod_bench.leaderboard as lb\n"
+    code = ("import json, scod_bench.generation.splits as s, scod_bench.evaluation.predictions as p, scod_bench.evaluation.leaderboard as lb\n"
             "print(json.dumps({'module': s.__file__, 'specs': s.splits_dir().name, 'splits': s.list_splits('v1'),"
             " 'variants': s.list_variants('v1'), 'res256': s.load_spec('test-id', 'v1+res256').resolution,"
             " 'schemas': [p.load_schema()['type'], lb.load_schema()['title']]}))\n")
     got = _run_installed(wheel_site, code)
     assert got["module"].startswith(str(wheel_site))
-    assert got["specs"] == "split_specs"
+    assert got["specs"] == "split_specs" and "generation" in got["module"]
     assert set(got["splits"]) == {"train", "val", "test-id", "test-gen", "test-gen-scene", "test-gen-object",
                                   "test-gen-fov"}
     assert got["variants"] == ["res256"] and got["res256"] == 256

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from scod_bench.procedural import run_procedural_tuple
+from scod_bench.generation.procedural import run_procedural_tuple
 
 
 @pytest.mark.parametrize("seed", [0, 1])

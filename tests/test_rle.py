@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from pycocotools import mask as coco
 
-from scod_bench import rle
+from scod_bench.evaluation import rle
 
 masks = st.tuples(st.integers(1, 24), st.integers(1, 24)).flatmap(
     lambda hw: arrays(np.bool_, hw, elements=st.booleans()))

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from scod_bench.experiment import ExperimentConfig, run_sc_experiment
-from scod_bench.seeding import rng_for
+from scod_bench.core.seeding import rng_for
+from scod_bench.generation.experiment import ExperimentConfig, run_sc_experiment
 from scod_bench.sim.layout import SceneConfig, build_layout
 from scod_bench.sim.scripted import ROBOT_BASE, scripted_home
 from scod_bench.sim.start import StartConfig, sample_joints
@@ -68,7 +68,7 @@ def test_all_three_outcomes_occur_over_30_seeds_in_the_default_family(session):
 
 
 def test_base_rotation_dof_runs_an_experiment(session, default_layout):
-    from scod_bench.experiment import ActionConfig
+    from scod_bench.generation.experiment import ActionConfig
 
     cfg = ExperimentConfig(actions=ActionConfig(dofs=("base_rotation",)))
     t = run_sc_experiment(session, default_layout, 5, cfg, situation="open")
@@ -78,7 +78,7 @@ def test_base_rotation_dof_runs_an_experiment(session, default_layout):
 
 def test_after_a_fresh_load_a_tuple_does_not_depend_on_what_the_session_ran_before(default_layout):
     """PhysX keeps contact caches across set_state_dict, so generators rebuild the scene per tuple."""
-    from scod_bench.procedural import run_procedural_tuple
+    from scod_bench.generation.procedural import run_procedural_tuple
     from scod_bench.sim.session import SimSession
 
     fresh = SimSession(default_layout)

@@ -3,10 +3,10 @@
 import cv2
 import pytest
 
-from scod_bench.errors import ScodError
-from scod_bench.evaluate import load_ground_truth
-from scod_bench.predictions import PredictionWriter
-from scod_bench.show import ShowRequest, grid_size, show
+from scod_bench.core.errors import ScodError
+from scod_bench.evaluation.evaluate import load_ground_truth
+from scod_bench.evaluation.predictions import PredictionWriter
+from scod_bench.tools.show import ShowRequest, grid_size, show
 
 
 @pytest.mark.parametrize("rows, with_predictions", [(1, False), (3, True)])

@@ -4,8 +4,8 @@ import collections
 
 import pytest
 
-from scod_bench.errors import ConfigError
-from scod_bench.splits import list_splits, list_variants, load_spec, plan_tuple, target_outcome
+from scod_bench.core.errors import ConfigError
+from scod_bench.generation.splits import list_splits, list_variants, load_spec, plan_tuple, target_outcome
 
 V1 = ["train", "val", "test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov"]
 

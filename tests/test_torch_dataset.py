@@ -4,7 +4,7 @@ import datasets
 import numpy as np
 import torch
 
-from scod_bench.torch_dataset import SCODDataset
+from scod_bench.data.torch_dataset import SCODDataset
 
 
 def test_items_are_tensors_in_the_documented_layout(generated_split):

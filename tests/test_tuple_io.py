@@ -6,9 +6,9 @@ import cv2
 import numpy as np
 import pytest
 
-from scod_bench.errors import ScodError
-from scod_bench.tuple_io import read_tuple_dir, write_tuple_dir
-from scod_bench.tuples import SCTuple
+from scod_bench.core.errors import ScodError
+from scod_bench.core.tuples import SCTuple
+from scod_bench.generation.tuple_io import read_tuple_dir, write_tuple_dir
 
 
 def _tuple():

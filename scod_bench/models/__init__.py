@@ -25,10 +25,10 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Callable
 
-from ..errors import ConfigError
+from scod_bench.core.errors import ConfigError
 
 _REGISTRY: dict[str, tuple[type, dict[str, Any]]] = {}
-_BUILTIN_MODULES = ("naive", "flownet_s", "raft")
+_BUILTIN_MODULES = ("naive", "aligned_subtraction", "diff_unet", "flownet_s", "raft")
 
 
 def register_model(name: str, preset: dict[str, Any] | None = None) -> Callable[[type], type]:

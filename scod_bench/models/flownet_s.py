@@ -21,7 +21,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..errors import ConfigError
+from scod_bench.core.errors import ConfigError
+
 from . import register_model
 from .base import MaskModel, bce_at_scale
 

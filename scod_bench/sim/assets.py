@@ -15,12 +15,12 @@ from functools import lru_cache
 from pathlib import Path
 
 import cv2
+import mani_skill
 import numpy as np
 import sapien
 
-import mani_skill
+from scod_bench.catalogue import Catalogue, FurnitureType, ObjectFamily
 
-from ..catalogue import Catalogue, FurnitureType, ObjectFamily
 from .layout import FurnitureSpec, HomeLayout, ObjectSpec, WallSpec
 
 MANISKILL_DIR = Path(mani_skill.__file__).parent

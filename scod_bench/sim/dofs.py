@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..errors import ConfigError
+from scod_bench.core.errors import ConfigError
 
 CONTROL_MODE = "pd_joint_delta_pos"
 ACTION_DIM = 13

@@ -11,14 +11,14 @@ from __future__ import annotations
 import numpy as np
 import sapien
 import torch
-
 from mani_skill.agents.registration import register_agent
 from mani_skill.agents.robots.fetch import FETCH_WHEELS_COLLISION_BIT, Fetch
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SimConfig
 
-from ..catalogue import load_catalogue
+from scod_bench.catalogue import load_catalogue
+
 from .assets import build_home, build_lighting
 from .layout import HomeLayout, SceneConfig, build_layout
 

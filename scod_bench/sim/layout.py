@@ -13,9 +13,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..catalogue import Catalogue, SceneFamily, load_catalogue
-from ..errors import ConfigError
-from ..seeding import rng_for
+from scod_bench.catalogue import Catalogue, SceneFamily, load_catalogue
+from scod_bench.core.errors import ConfigError
+from scod_bench.core.seeding import rng_for
 
 RGB = tuple[float, float, float]
 

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError, RendererUnavailable
+from scod_bench.core.errors import ConfigError, RendererUnavailable
+
 from .dofs import ACTION_DIM, CONTROL_MODE, DOFS, GRIPPER_INDEX, HELD_DOFS, LAG_ALLOWANCE, DofSpec, gripper_action
 from .layout import HomeLayout
 from .state import Frame, RobotState, StartState, WorldState

@@ -21,8 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..catalogue import load_catalogue
-from ..errors import SamplingError
+from scod_bench.catalogue import load_catalogue
+from scod_bench.core.errors import SamplingError
+
 from .layout import HomeLayout, Rect
 from .state import StartState
 

@@ -1,0 +1,7 @@
+"""``python -m scod_bench.cli``."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

@@ -1,0 +1,66 @@
+"""``scod-bench train`` and ``predict``: fit a mask model, write its predictions."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def cmd_train(args) -> int:
+    from scod_bench.models.train import TrainRequest, read_config_file, train
+
+    model_over, train_over = read_config_file(args.config)
+    for key in ("steps", "batch_size"):
+        if getattr(args, key) is not None:
+            train_over[key] = getattr(args, key)
+    req = TrainRequest(args.model, args.data, args.out, args.val, model_over, train_over, args.device, args.resume)
+    res = train(req, progress=not args.quiet)
+    val = res["val"] or {}
+    summary = ", ".join(f"{k} {v:.3f}" for k, v in val.items() if isinstance(v, float))
+    print(f"{args.out}: {res['step']} steps, final loss {res['loss']}; val: {summary or 'not run'}; "
+          f"weights {res['model_path']}")
+    return 0
+
+
+def cmd_predict(args) -> int:
+    from scod_bench.models.predict import PredictRequest, predict
+
+    res = predict(PredictRequest(args.model, args.checkpoint, args.data, args.out, args.swap, args.batch_size,
+                                 args.device, args.threads), progress=not args.quiet)
+    print(f"{args.out}: {res['tuples']} predictions by {res['model']} ({res['ms_per_pair']:.1f} ms per pair)")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this group's subcommands to the ``scod-bench`` parser."""
+    tr = sub.add_parser("train", help="train a mask model (registered name or path/to/file.py:Class)",
+                        description="Train with the model's own loss and original optimiser recipe (BCE with "
+                                    "logits), checkpoints every N steps, --resume after a kill, validation with "
+                                    "the evaluator's metrics, RUN_DIR/metrics.jsonl. Models without parameters "
+                                    "(naive) are fitted on --val instead.")
+    tr.add_argument("--model", required=True, help="naive, flownet-s, flownet-s-small, raft, raft-small or FILE.py:Class")
+    tr.add_argument("--data", type=Path, required=True, help="train split directory")
+    tr.add_argument("--val", type=Path, default=None, help="val split directory (validation, and fitting naive)")
+    tr.add_argument("--config", type=Path, default=None,
+                    help='JSON {"model": {...Config fields}, "train": {...TrainConfig fields}}')
+    tr.add_argument("--steps", type=int, default=None, help="override the number of optimiser steps")
+    tr.add_argument("--batch-size", type=int, default=None, help="override the batch size")
+    tr.add_argument("--out", type=Path, required=True, help="run directory")
+    tr.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
+    tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    tr.set_defaults(func=cmd_train)
+
+    pr = sub.add_parser("predict", help="write predictions (JSONL, RLE masks) of a model on a split",
+                        description="Run a model over every tuple of a split and write the evaluator's "
+                                    "predictions format; --swap also runs it on (obs2, obs1).")
+    pr.add_argument("--model", default=None, help="model name (optional with --checkpoint, which names its model)")
+    pr.add_argument("--checkpoint", type=Path, default=None, help="RUN_DIR/model.pt or a step checkpoint")
+    pr.add_argument("--data", type=Path, required=True, help="split directory")
+    pr.add_argument("--out", type=Path, required=True, help="predictions .jsonl to write")
+    pr.add_argument("--swap", action="store_true", help="also predict on swapped inputs (order-swap consistency)")
+    pr.add_argument("--batch-size", type=int, default=16, help="default: 16")
+    pr.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
+    pr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    pr.add_argument("--quiet", action="store_true", help="no progress bar")
+    pr.set_defaults(func=cmd_predict)

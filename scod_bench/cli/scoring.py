@@ -1,0 +1,92 @@
+"""``scod-bench evaluate``, ``submit`` and ``leaderboard``: score predictions and keep the leaderboard."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def cmd_evaluate(args) -> int:
+    from scod_bench.core.atomic import write_atomic
+    from scod_bench.evaluation.evaluate import EvalConfig, evaluate, format_report
+
+    report = evaluate(args.predictions, args.data, EvalConfig(verify_files=not args.no_verify))
+    print(format_report(report))
+    if args.json:
+        write_atomic(args.json, json.dumps(report, indent=1) + "\n")
+        print(f"report: {args.json}")
+    return 0
+
+
+def cmd_submit(args) -> int:
+    from scod_bench.evaluation.leaderboard import Method, Submission, format_metric, submit
+
+    official = {"yes": True, "no": False}[args.official_train]
+    sub = Submission(args.predictions, args.data, Method(args.name, args.description, args.url, args.parameters),
+                     args.submitter, args.notes, official)
+    entry = submit(sub, args.leaderboard)
+    m, d = entry["metrics"], entry["dataset"]
+    print(f"added {entry['method']['name']!r} on {d['version']}/{d['split']} ({d['size']} tuples) to "
+          f"{args.leaderboard}: movable IoU {format_metric(m['movable_iou'], False)}, immovable acc "
+          f"{format_metric(m['immovable_accuracy'], True)}, free-space acc {format_metric(m['free_space_accuracy'], True)}")
+    return 0
+
+
+def cmd_leaderboard(args) -> int:
+    from scod_bench.core.atomic import write_atomic
+    from scod_bench.evaluation.leaderboard import load, render
+
+    text = render(load(args.leaderboard), args.format, args.sort)
+    if args.out:
+        write_atomic(args.out, text)
+        print(f"wrote {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def _add_leaderboard_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--leaderboard", type=Path, default=Path("leaderboard/leaderboard.json"),
+                   help="leaderboard JSON (default: leaderboard/leaderboard.json)")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this group's subcommands to the ``scod-bench`` parser."""
+    ev = sub.add_parser("evaluate", help="score a predictions file (JSONL, COCO RLE masks) against a split",
+                        description="Score predictions with the standard protocol: movable-object IoU, immovable "
+                                    "and free-space accuracy (95 % bootstrap CIs), confusion matrix, per-factor "
+                                    "and per-size breakdowns, order-swap consistency. Needs only the core install.")
+    ev.add_argument("predictions", type=Path, help="predictions .jsonl (schema: scod_bench/schemas/predictions.schema.json)")
+    ev.add_argument("--data", type=Path, required=True, help="split directory (manifest.json + data/*.parquet)")
+    ev.add_argument("--json", type=Path, default=None, help="also write the full report as JSON here")
+    ev.add_argument("--no-verify", action="store_true", help="skip re-hashing the split's files")
+    ev.set_defaults(func=cmd_evaluate)
+
+    sm = sub.add_parser("submit", help="evaluate predictions and add them to a leaderboard JSON",
+                        description="Run the evaluator on PREDICTIONS and append the result to the leaderboard "
+                                    "(created with the paper's reference rows if missing). Refuses a dataset "
+                                    "version mismatch and an exact duplicate; safe to run concurrently.")
+    sm.add_argument("predictions", type=Path, help="predictions .jsonl")
+    sm.add_argument("--data", type=Path, required=True, help="split directory the predictions are for")
+    sm.add_argument("--name", required=True, help="method name shown on the leaderboard")
+    sm.add_argument("--description", default="", help="one-line method description")
+    sm.add_argument("--url", default=None, help="code or paper URL")
+    sm.add_argument("--parameters", type=int, default=None, help="number of model parameters")
+    sm.add_argument("--submitter", default="", help="who submits (name or handle)")
+    sm.add_argument("--notes", default="", help="free text: training budget, device...")
+    sm.add_argument("--official-train", choices=["yes", "no"], default="yes",
+                    help="trained only on the official train split? (default: yes)")
+    _add_leaderboard_arg(sm)
+    sm.set_defaults(func=cmd_submit)
+
+    lb = sub.add_parser("leaderboard", help="render the leaderboard as Markdown, HTML or JSON",
+                        description="Render leaderboard.json: one table per test split (and size); Markdown "
+                                    "sorted by --sort, HTML sortable by clicking a metric header.")
+    _add_leaderboard_arg(lb)
+    lb.add_argument("--format", choices=["md", "html", "json"], default="md", help="default: md")
+    lb.add_argument("--sort", choices=["movable_iou", "immovable_accuracy", "free_space_accuracy"],
+                    default="movable_iou", help="Markdown sort key (default: movable_iou)")
+    lb.add_argument("--out", type=Path, default=None, help="output file (default: stdout)")
+    lb.set_defaults(func=cmd_leaderboard)

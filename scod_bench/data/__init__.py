@@ -1,0 +1,1 @@
+"""The dataset on disk: manifest helpers, download + verify, publish, the PyTorch dataset (no simulator)."""

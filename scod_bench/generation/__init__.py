@@ -1,0 +1,1 @@
+"""Generation: SC-experiments, the labeller, procedural tuples, split plans, sharded generation and its writers."""

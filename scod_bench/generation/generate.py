@@ -1,0 +1,311 @@
+"""Deterministic, sharded, resumable split generation (``scod-bench generate``).
+
+Tuple *i* of a split is a pure function of (version, split, i) (``splits.plan_tuple``):
+its scene, its target outcome and the seeds of its attempts. Attempts are drawn
+until one has the target outcome (and is unambiguous where the spec excludes
+ambiguous tuples): stratification by rejection, deterministic in the index.
+Shard *j* holds indices [j*S, (j+1)*S); a shard file exists only once complete.
+Until then every finished row is kept in ``DIR/.rows/<index>.json`` (``RowCache``),
+so a killed run resumes with the tuples it had not finished yet, and writes the
+same bytes as an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import base64
+import gc
+import json
+import math
+import multiprocessing as mp
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from scod_bench.core.errors import SamplingError, ScodError
+from scod_bench.core.tuples import SCTuple
+
+from .splits import SplitSpec, TuplePlan, plan_tuple
+
+
+@dataclass(frozen=True)
+class GenerateRequest:
+    spec: SplitSpec
+    size_name: str
+    n_tuples: int
+    out: Path
+    workers: int = 1
+    shard: tuple[int, int] = (0, 1)  # (I, N): this run makes shards j with j % N == I
+    shard_size: int | None = None  # overrides the spec (changes the file layout)
+    record_mcap: bool = False  # write DIR/mcap/<index>.mcap per SC-experiment
+
+    @property
+    def rows_per_shard(self) -> int:
+        return self.shard_size or self.spec.shard_size
+
+    @property
+    def n_shards(self) -> int:
+        return math.ceil(self.n_tuples / self.rows_per_shard)
+
+
+def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = False) -> SCTuple:
+    """Tuple ``plan.index`` of ``spec`` in an open session whose camera matches the spec."""
+    from scod_bench.sim.layout import SceneConfig, build_layout
+    from scod_bench.sim.session import CameraConfig
+
+    from .experiment import ActionConfig, ExperimentConfig, Want, run_sc_experiment
+    from .procedural import run_procedural_tuple
+
+    scene = SceneConfig(plan.family, plan.scene_seed, spec.palettes, spec.object_set)
+    layout = build_layout(scene)
+    session.load(layout, fresh=True)  # no physics history: tuple i depends on (version, split, i) only
+    cfg = ExperimentConfig(scene=scene, camera=CameraConfig(spec.fov_deg, spec.resolution),
+                           actions=ActionConfig(dofs=spec.dofs))
+    want = Want(plan.target, unambiguous=spec.exclude_ambiguous)
+    for attempt in range(spec.max_attempts):
+        seed = plan.attempt_seed(spec, attempt)
+        try:
+            if spec.kind == "procedural":
+                t = run_procedural_tuple(session, layout, seed, cfg, outcome=plan.target)
+            else:
+                t = run_sc_experiment(session, layout, seed, cfg, record=record, want=want)
+        except SamplingError:
+            continue
+        if t.outcome == plan.target and not (spec.exclude_ambiguous and t.ambiguous):
+            t.meta.update(id=plan.tuple_id, attempt=attempt, split=spec.name, version=spec.data_version)
+            return t
+    raise SamplingError(f"{plan.tuple_id}: no '{plan.target}' tuple in {spec.max_attempts} attempts "
+                        f"(scene {plan.family}/{plan.scene_seed})")
+
+
+# --- workers -------------------------------------------------------------------------
+
+_SESSION = None
+
+
+def _session_for(spec: SplitSpec):
+    """The process's simulator session (one per worker, reused for every tuple of splits with
+    the same camera; a split with another field of view or resolution gets a new one)."""
+    global _SESSION
+    from scod_bench.sim.session import CameraConfig
+
+    camera = CameraConfig(spec.fov_deg, spec.resolution)
+    if _SESSION is not None and _SESSION.camera != camera:  # another split in the same process
+        _SESSION.close()
+        _SESSION = None
+    if _SESSION is None:
+        from scod_bench.sim.layout import SceneConfig, build_layout
+        from scod_bench.sim.session import SimSession
+
+        first = plan_tuple(spec, 0)
+        layout = build_layout(SceneConfig(first.family, first.scene_seed, spec.palettes, spec.object_set))
+        _SESSION = SimSession(layout, camera)
+        # ManiSkill runs gc.collect() on every scene rebuild (once per tuple); traversing
+        # torch's and SAPIEN's long-lived objects each time cost ~0.25 s. Freezing them once
+        # leaves per-scene garbage collectable and does not touch the simulation.
+        gc.freeze()
+    return _SESSION
+
+
+def make_row(spec: SplitSpec, index: int, mcap_dir: Path | None = None) -> dict:
+    """Row ``index`` of ``spec`` as written to Parquet (PNG bytes included); with ``mcap_dir``
+    an SC-experiment's MCAP log is written there as ``<index, 6 digits>.mcap``."""
+    from .dataset_writer import row_from_tuple
+
+    record = mcap_dir is not None and spec.kind == "sc-experiment"
+    t = generate_tuple(_session_for(spec), spec, plan_tuple(spec, index), record=record)
+    if record:
+        from .mcap_log import write_experiment_mcap
+
+        write_experiment_mcap(t, Path(mcap_dir) / f"{index:06d}.mcap")
+    return row_from_tuple(t)
+
+
+def _make_row_task(args) -> dict:
+    return make_row(*args)
+
+
+class RowCache:
+    """Finished rows of incomplete shards: ``DIR/.rows/<index, 6 digits>.json`` (bytes as base64),
+    each written to a temporary name and renamed; dropped once their shard is written."""
+
+    def __init__(self, out: Path):
+        self.dir = out / ".rows"
+
+    def _path(self, index: int) -> Path:
+        return self.dir / f"{index:06d}.json"
+
+    def has(self, index: int) -> bool:
+        return self._path(index).is_file()
+
+    def save(self, index: int, row: dict) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        tmp = self.dir / f".{index:06d}.{os.getpid()}.tmp"
+        tmp.write_text(json.dumps(row, default=_encode_bytes))
+        os.replace(tmp, self._path(index))
+
+    def load(self, index: int) -> dict:
+        return json.loads(self._path(index).read_text(), object_hook=_decode_bytes)
+
+    def drop(self, indices: range) -> None:
+        for k in indices:
+            self._path(k).unlink(missing_ok=True)
+        if self.dir.is_dir() and not any(self.dir.iterdir()):
+            self.dir.rmdir()
+
+
+def _encode_bytes(obj):
+    if isinstance(obj, bytes):
+        return {"__b64__": base64.b64encode(obj).decode("ascii")}
+    raise TypeError(f"row value of type {type(obj).__name__} is not JSON-serialisable")
+
+
+def _decode_bytes(d: dict):
+    return base64.b64decode(d["__b64__"]) if set(d) == {"__b64__"} else d
+
+
+def pending_shards(req: GenerateRequest) -> list[int]:
+    from .dataset_writer import shard_name
+
+    i, n = req.shard
+    mine = [j for j in range(req.n_shards) if j % n == i]
+    return [j for j in mine if not (req.out / "data" / shard_name(req.spec.name, j, req.n_shards)).exists()]
+
+
+def _check_layout(req: GenerateRequest) -> None:
+    """Refuse to mix shard layouts (another size or shard size) in one directory."""
+    from .dataset_writer import shard_name
+
+    data = req.out / "data"
+    if not data.is_dir():
+        return
+    expected = {shard_name(req.spec.name, j, req.n_shards) for j in range(req.n_shards)}
+    foreign = [p.name for p in data.glob("*.parquet") if p.name not in expected]
+    if foreign:
+        raise ScodError(f"{req.out} holds shards of another size or split ({foreign[0]}); use another --out")
+
+
+def _shard_range(req: GenerateRequest, j: int) -> range:
+    return range(j * req.rows_per_shard, min((j + 1) * req.rows_per_shard, req.n_tuples))
+
+
+def previous_manifest(req: GenerateRequest) -> dict | None:
+    """The manifest already in ``req.out`` if it describes this request's split and layout, else None."""
+    from .dataset_writer import shard_name
+
+    try:
+        m = json.loads((req.out / "manifest.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    paths = [f"data/{shard_name(req.spec.name, j, req.n_shards)}" for j in range(req.n_shards)]
+    same = (m.get("version"), m.get("split"), m.get("size")) == (req.spec.data_version, req.spec.name, req.n_tuples)
+    return m if same and [e.get("path") for e in m.get("files", [])] == paths else None
+
+
+def stale_files(out: Path, manifest: dict) -> list[Path]:
+    """Files ``manifest`` lists in ``out`` that exist but no longer match it (bytes or sha256)."""
+    from scod_bench.data.manifest import safe_member, verify_file
+
+    listed = [(safe_member(out, e["path"]), e) for e in manifest.get("files", [])]
+    return [p for p, e in listed if p.is_file() and verify_file(p, e) is not None]
+
+
+def manifest_holds(out: Path, manifest: dict) -> bool:
+    """Every file ``manifest`` lists is in ``out`` and matches it."""
+    from scod_bench.data.manifest import safe_member, verify_file
+
+    listed = [(safe_member(out, e["path"]), e) for e in manifest.get("files", [])]
+    return bool(listed) and all(p.is_file() and verify_file(p, e) is None for p, e in listed)
+
+
+def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
+    """Generate the missing shards of ``req``; write manifest and card once all exist.
+
+    Tuples are independent (fresh scene each), so workers take indices in order and the
+    main process writes each shard as soon as its rows are in. When ``req.out`` already
+    has this split's manifest, every shard it lists is re-hashed first and one that no
+    longer matches is deleted and generated again (``"repaired"`` in the result).
+    """
+    from tqdm import tqdm
+
+    from .dataset_writer import shard_name, write_shard
+
+    i, n = req.shard
+    if not (0 <= i < n):
+        raise ScodError(f"--shard {i}/{n}: need 0 <= I < N")
+    if req.workers < 1:
+        raise ScodError("--workers must be >= 1")
+    _check_layout(req)
+    previous = previous_manifest(req)
+    repaired = stale_files(req.out, previous) if previous else []
+    for p in repaired:
+        p.unlink()
+    todo = pending_shards(req)
+    cache = RowCache(req.out)
+    cached = {k for j in todo for k in _shard_range(req, j) if cache.has(k)}
+    indices = [k for j in todo for k in _shard_range(req, j) if k not in cached]
+    mcap_dir = req.out / "mcap" if req.record_mcap else None
+    bar = tqdm(total=len(indices) + len(cached), initial=len(cached), unit="tuple", desc=req.spec.dataset_id,
+               disable=not progress, file=sys.stderr)
+    pool = None
+    if req.workers > 1 and len(indices) > 1:
+        pool = mp.get_context("spawn").Pool(min(req.workers, len(indices)))
+        rows_iter = pool.imap(_make_row_task, [(req.spec, k, mcap_dir) for k in indices])
+    else:
+        rows_iter = (make_row(req.spec, k, mcap_dir) for k in indices)
+    try:
+        for j in todo:
+            rows = []
+            for k in _shard_range(req, j):
+                if k in cached:
+                    rows.append(cache.load(k))
+                    continue
+                row = next(rows_iter)
+                cache.save(k, row)
+                rows.append(row)
+                bar.update(1)
+            write_shard(rows, req.out / "data" / shard_name(req.spec.name, j, req.n_shards))
+            cache.drop(_shard_range(req, j))
+    finally:
+        if pool is not None:
+            pool.terminate()
+        bar.close()
+    untouched = previous is not None and not (repaired or indices or cached)  # every shard re-hashed above
+    return dict(finalize(req, previous, verified=untouched), generated=len(indices), reused_rows=len(cached),
+                repaired=[str(p) for p in repaired])
+
+
+def finalize(req: GenerateRequest, previous: dict | None = None, verified: bool = False) -> dict:
+    """Manifest + card if every shard of the split exists; else report what is missing.
+
+    A ``previous`` manifest that still matches every file is kept as it is (creation date
+    and sha256 unchanged, so results that name it stay valid); ``verified`` says the files
+    were just checked against it, so they are not hashed again.
+    """
+    from .dataset_writer import outcome_counts, shard_name, write_card, write_manifest
+
+    files = [req.out / "data" / shard_name(req.spec.name, j, req.n_shards) for j in range(req.n_shards)]
+    missing = [p.name for p in files if not p.exists()]
+    if missing:
+        return {"complete": False, "missing": missing}
+    if previous is not None and (verified or manifest_holds(req.out, previous)):
+        if not (req.out / "README.md").is_file():
+            write_card(req.out, req.spec, req.n_tuples, previous["outcome_counts"])
+        return {"complete": True, "files": [str(p) for p in files], "manifest_kept": True}
+    info = _info_from_shard(files[0])
+    from scod_bench.core.versions import mesa_version
+
+    renderer = {"device": info.get("renderer"), "mesa": mesa_version()}
+    counts = outcome_counts(files)
+    write_manifest(req.out, req.spec, req.size_name, req.n_tuples, files, counts, renderer, info.get("software", {}))
+    write_card(req.out, req.spec, req.n_tuples, counts)
+    return {"complete": True, "files": [str(p) for p in files], "manifest_kept": False}
+
+
+def _info_from_shard(path: Path) -> dict:
+    import json
+
+    import pyarrow.parquet as pq
+
+    sw = json.loads(pq.read_table(str(path), columns=["software"]).column("software")[0].as_py())
+    return {"software": {k: v for k, v in sw.items() if k != "renderer"}, "renderer": sw.get("renderer")}

@@ -1,0 +1,163 @@
+"""Procedural training tuples (paper Sec. 2.3), labelled exactly.
+
+From a start with a few objects in view (obs1):
+
+* ``identical`` - the same observation twice, masks all zeros;
+* ``different`` - the robot is moved or turned (base or arm), masks all ones;
+* ``moved`` - 1-3 visible movable objects are displaced and rotated, then the
+  scene settles; masks are the segmentation of every object that really moved
+  (decided by the same labeller as SC-experiments).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from scod_bench.core.errors import SamplingError
+from scod_bench.core.seeding import rng_for
+from scod_bench.core.tuples import OUTCOMES, SCTuple
+from scod_bench.core.versions import software_versions
+from scod_bench.sim.layout import HomeLayout, ObjectSpec
+from scod_bench.sim.session import SimSession
+from scod_bench.sim.start import REACH, base_pose_free, sample_start
+from scod_bench.sim.state import StartState
+
+from .experiment import GENERATOR_VERSION, ExperimentConfig, scene_meta
+from .label import changed_fraction, label_outcome
+
+
+@dataclass(frozen=True)
+class ProceduralConfig:
+    """Ranges are [min, max]; distances m, angles rad."""
+
+    objects_in_view: tuple[int, int] = (1, 4)
+    view_distance: tuple[float, float] = (0.55, 1.3)
+    """Distance from the shoulder at which objects are scattered in front of the robot."""
+    view_angle: float = 0.35
+    """|bearing| of scattered objects relative to the arm direction."""
+    move_distance: tuple[float, float] = (0.06, 0.30)
+    move_rotation: tuple[float, float] = (0.3, math.pi)
+    base_shift: tuple[float, float] = (0.15, 0.8)
+    base_turn: tuple[float, float] = (0.15, 1.2)
+    arm_pan: tuple[float, float] = (0.3, 0.9)
+    max_attempts: int = 20
+    start_clearance: float = 0.5
+    """Free radius (m) around the shoulder at the start; smaller than SC ``open`` starts
+    (0.95 m) because nothing is swept here, so small cluttered rooms still qualify."""
+
+
+def _scatter(rng, layout: HomeLayout, start: StartState, pcfg: ProceduralConfig) -> tuple[ObjectSpec, ...]:
+    """Move 1-4 floor objects into the camera's view in front of the arm."""
+    floor = [o for o in layout.objects if o.support == "floor"]
+    k = min(len(floor), int(rng.integers(pcfg.objects_in_view[0], pcfg.objects_in_view[1] + 1)))
+    chosen = [floor[i] for i in rng.choice(len(floor), size=k, replace=False)] if k else []
+    x, y, yaw = start.base
+    arm = yaw + start.joints["shoulder_pan_joint"]
+    placed: dict[str, ObjectSpec] = {}
+    obstacles = layout.obstacles()
+    for obj in chosen:
+        for _ in range(15):
+            d = rng.uniform(*pcfg.view_distance)
+            b = arm + rng.uniform(-pcfg.view_angle, pcfg.view_angle)
+            px, py = x + d * math.cos(b), y + d * math.sin(b)
+            if d < REACH[1] + obj.radius and abs(b - arm) < 0.25:
+                continue  # keep the arm's own footprint free
+            if any(o.distance_to(px, py) < obj.radius + 0.03 for o in obstacles):
+                continue
+            if any(math.hypot(px - p.x, py - p.y) < obj.radius + p.radius + 0.03 for p in placed.values()):
+                continue
+            placed[obj.name] = obj.moved_to(px, py, 0.0, float(rng.uniform(-math.pi, math.pi)), "floor")
+            break
+    return tuple(placed.get(o.name, o) for o in layout.objects)
+
+
+def _moved_robot(rng, layout: HomeLayout, start: StartState, pcfg: ProceduralConfig) -> StartState:
+    for _ in range(pcfg.max_attempts):
+        x, y, yaw = start.base
+        joints = dict(start.joints)
+        mode = int(rng.integers(3))
+        if mode == 0:  # drive
+            d, a = rng.uniform(*pcfg.base_shift), rng.uniform(-math.pi, math.pi)
+            x, y = x + d * math.cos(a), y + d * math.sin(a)
+        elif mode == 1:  # turn
+            yaw += rng.choice([-1, 1]) * rng.uniform(*pcfg.base_turn)
+        else:  # swing the arm
+            pan = joints["shoulder_pan_joint"] + rng.choice([-1, 1]) * rng.uniform(*pcfg.arm_pan)
+            joints["shoulder_pan_joint"] = float(np.clip(pan, -1.5, 1.5))
+        if base_pose_free(layout, x, y, layout.obstacles(), start.objects, 0.02):
+            return replace(start, base=(x, y, yaw), joints=joints, info={"robot_change": ["drive", "turn", "arm"][mode]})
+    raise SamplingError("could not move the robot to a free pose; try another seed")
+
+
+def _moved_objects(rng, start: StartState, visible: list[str], pcfg: ProceduralConfig, layout: HomeLayout):
+    k = min(len(visible), int(rng.integers(1, 4)))
+    names = [visible[i] for i in rng.choice(len(visible), size=k, replace=False)]
+    obstacles = layout.obstacles()
+    out = []
+    for o in start.objects:
+        if o.name not in names:
+            out.append(o)
+            continue
+        for _ in range(10):
+            d, a = rng.uniform(*pcfg.move_distance), rng.uniform(-math.pi, math.pi)
+            px, py = o.x + d * math.cos(a), o.y + d * math.sin(a)
+            if all(ob.distance_to(px, py) > o.radius + 0.02 for ob in obstacles):
+                break
+        rot = rng.choice([-1, 1]) * rng.uniform(*pcfg.move_rotation)
+        out.append(o.moved_to(px, py, o.z, o.yaw + rot, o.support))
+    return replace(start, objects=tuple(out), info={"displaced": sorted(names)})
+
+
+def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg: ExperimentConfig = ExperimentConfig(),
+                         pcfg: ProceduralConfig = ProceduralConfig(), outcome: str | None = None) -> SCTuple:
+    """One procedural training tuple; ``outcome`` forces the kind, else it is drawn uniformly."""
+    session.load(layout)
+    rng = rng_for("procedural", seed)
+    if outcome is None:
+        outcome = OUTCOMES[int(rng.integers(3))]
+    if outcome not in OUTCOMES:
+        raise SamplingError(f"unknown outcome '{outcome}'; choose from {OUTCOMES}")
+    for attempt in range(pcfg.max_attempts):
+        start = sample_start(rng, layout, replace(cfg.start, open_clearance=pcfg.start_clearance), "open")
+        start = replace(start, objects=_scatter(rng, layout, start, pcfg), situation="procedural")
+        session.set_start(start, cfg.settle)
+        s1, f1 = session.world_state(), session.capture()
+        seg_ids = session.segmentation_ids()
+        visible = [n for n, sid in seg_ids.items() if int((f1.seg == sid).sum()) >= 30]
+        if outcome == "identical":
+            s2, f2, second = s1, f1, start
+        elif outcome == "different":
+            second = _moved_robot(rng, layout, start, pcfg)
+            session.set_start(second, cfg.settle)
+            s2, f2 = session.world_state(), session.capture()
+        else:
+            if not visible:
+                continue
+            second = _moved_objects(rng, start, visible, pcfg, layout)
+            session.set_start(second, cfg.settle)
+            s2, f2 = session.world_state(), session.capture()
+        frac = changed_fraction(f1.rgb, f2.rgb, cfg.label.pixel_delta)
+        if outcome == "different":
+            if frac < cfg.label.different_min_changed_frac:
+                continue
+            m1 = m2 = np.ones(f1.rgb.shape[:2], bool)
+            lab_diag, reasons = {"changed_pixel_fraction": round(frac, 6)}, []
+        else:
+            lab = label_outcome(s1, s2, f1, f2, seg_ids, cfg.label)
+            if lab.outcome != outcome:
+                continue
+            m1, m2, lab_diag, reasons = lab.mask1, lab.mask2, lab.diagnostics, lab.reasons
+        meta = {
+            "kind": "procedural", "seed": int(seed), "outcome": outcome, "attempts": attempt + 1,
+            "ambiguous": bool(reasons), "ambiguous_reasons": reasons, **scene_meta(layout),
+            "fov_deg": cfg.camera.fov_deg, "resolution": cfg.camera.resolution,
+            "start_pose": {"base": [round(v, 6) for v in start.base],
+                           "joints": {k: round(v, 6) for k, v in start.joints.items()}},
+            "second_pose": {"base": [round(v, 6) for v in second.base], **second.info},
+            "diagnostics": lab_diag, "generator_version": GENERATOR_VERSION, "software": software_versions(), "renderer": session.renderer,
+        }
+        return SCTuple(f1.rgb, f2.rgb.copy(), m1, m2, outcome, meta)
+    raise SamplingError(f"no '{outcome}' procedural tuple after {pcfg.max_attempts} attempts (seed {seed})")

@@ -1,0 +1,98 @@
+"""Checkpoints and run-time helpers shared by training, prediction and the tools (torch, no simulator).
+
+A portable checkpoint is a dict ``{"format", "model", "model_config", "state_dict", "step"}``
+of tensors and primitives, loaded with ``torch.load(..., weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scod_bench.core.errors import ConfigError, ScodError
+
+CHECKPOINT_FORMAT = "scod-bench-checkpoint-1"
+
+
+def save_atomic(obj: Any, path: Path) -> None:
+    import torch
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def model_checkpoint(model_name: str, model, step: int) -> dict[str, Any]:
+    """The portable checkpoint: weights and config only."""
+    return {"format": CHECKPOINT_FORMAT, "model": model_name, "model_config": dataclasses.asdict(model.cfg),
+            "state_dict": model.state_dict(), "step": step}
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    import torch
+
+    p = Path(path)
+    if not p.is_file():
+        raise ScodError(f"checkpoint {p} does not exist")
+    try:
+        ckpt = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # pickle errors, truncated files, non-weights content
+        raise ScodError(f"checkpoint {p} cannot be loaded with weights_only=True ({exc})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise ScodError(f"{p} is not a scod-bench checkpoint (format {CHECKPOINT_FORMAT})")
+    return ckpt
+
+
+def load_model(name: str | None, checkpoint: str | Path | None, overrides: dict[str, Any] | None = None):
+    """A model ready for inference: from a checkpoint (its own name and config) or built fresh."""
+    from . import build_model
+
+    if checkpoint is None:
+        if name is None:
+            raise ConfigError("give --model NAME, --checkpoint CKPT or both")
+        return build_model(name, overrides), name
+    ckpt = load_checkpoint(checkpoint)
+    if name is not None and name != ckpt["model"]:
+        raise ConfigError(f"checkpoint {checkpoint} is for model {ckpt['model']!r}, not --model {name!r}")
+    model = build_model(ckpt["model"], {**ckpt["model_config"], **(overrides or {})})
+    model.load_state_dict(ckpt["state_dict"])
+    return model, ckpt["model"]
+
+
+@contextmanager
+def flush_denormals(enabled: bool):
+    """Flush subnormal floats to zero inside the block (CPU), restoring IEEE behaviour after it.
+
+    Trained RAFT weights drive activations into subnormal floats, which made CPU steps 1.6-1.8x
+    slower (measured on raft-small at step 200). The processor flag is global: it must not leak
+    into the caller (libraries such as hypothesis refuse to run with it set).
+    """
+    import torch
+
+    if not enabled:
+        yield
+        return
+    for t in (np.float32, np.float64):  # numpy caches these; computed under the flag they warn
+        np.finfo(t).smallest_subnormal
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
+
+
+def autocast_for(device, bf16: bool = True):
+    """bfloat16 autocast on a CUDA device when ``bf16``; a no-op context on the CPU (float32 there)."""
+    import contextlib
+
+    import torch
+
+    if bf16 and str(device).startswith("cuda"):
+        return torch.autocast("cuda", dtype=torch.bfloat16)
+    return contextlib.nullcontext()

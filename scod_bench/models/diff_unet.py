@@ -1,0 +1,82 @@
+"""diff-unet: a small difference-aware U-Net, the simplest learned model that sees the change directly.
+
+For an ordered pair (x, y) the network reads 9 channels — x, y and |x - y| (RGB in [0, 1], the first six
+mapped to [-1, 1]) — and predicts one logit map: where x differs. The same weights give both masks,
+mask1 = net(obs1, obs2) and mask2 = net(obs2, obs1), so swapping the inputs swaps the outputs exactly
+(order-swap consistency 1 by construction). Encoder: ``depth`` levels of two 3x3 conv + GroupNorm + ReLU,
+widths ``width`` x (1, 2, 4, ...), 2x2 max-pooling between them; decoder: bilinear upsampling, skip
+concatenation, two 3x3 convs per level; a 1x1 head. H and W must be divisible by 2^(depth - 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from scod_bench.core.errors import ConfigError
+
+from . import register_model
+from .base import MaskModel
+
+
+def _block(cin: int, cout: int, groups: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, padding=1, bias=False), nn.GroupNorm(min(groups, cout), cout), nn.ReLU(inplace=True),
+        nn.Conv2d(cout, cout, 3, padding=1, bias=False), nn.GroupNorm(min(groups, cout), cout), nn.ReLU(inplace=True))
+
+
+@register_model("diff-unet")
+class DiffUNet(MaskModel):
+    """obs B x 3 x H x W in [0, 1] -> B x 2 x H x W mask logits (channel 0 for obs1, 1 for obs2)."""
+
+    @dataclass
+    class Config:
+        width: int = 32
+        """Channels of the first level (doubled at every level below)."""
+        depth: int = 4
+        """Resolution levels, including the full-resolution one."""
+        groups: int = 8
+        """GroupNorm groups."""
+
+    def __init__(self, cfg: "DiffUNet.Config"):
+        super().__init__(cfg)
+        if cfg.depth < 2 or cfg.width < 4:
+            raise ConfigError("diff-unet needs depth >= 2 and width >= 4")
+        widths = [cfg.width * 2 ** i for i in range(cfg.depth)]
+        self.down = nn.ModuleList([_block(9, widths[0], cfg.groups)] +
+                                  [_block(widths[i - 1], widths[i], cfg.groups) for i in range(1, cfg.depth)])
+        self.up = nn.ModuleList([_block(widths[i + 1] + widths[i], widths[i], cfg.groups)
+                                 for i in reversed(range(cfg.depth - 1))])
+        self.head = nn.Conv2d(widths[0], 1, 1)
+
+    def one_way(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """B x 1 x H x W logits of where ``x`` differs from ``y``."""
+        h = torch.cat([x * 2 - 1, y * 2 - 1, (x - y).abs()], 1)
+        skips = []
+        for i, block in enumerate(self.down):
+            if i:
+                h = F.max_pool2d(h, 2)
+            h = block(h)
+            skips.append(h)
+        for block, skip in zip(self.up, reversed(skips[:-1])):
+            h = F.interpolate(h, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+            h = block(torch.cat([h, skip], 1))
+        return self.head(h)
+
+    def forward(self, obs1: torch.Tensor, obs2: torch.Tensor) -> torch.Tensor:
+        side = 2 ** (self.cfg.depth - 1)
+        if obs1.shape[-1] % side or obs1.shape[-2] % side:
+            raise ConfigError(f"diff-unet with depth {self.cfg.depth} needs H and W divisible by {side}")
+        b = obs1.shape[0]
+        both = self.one_way(torch.cat([obs1, obs2]), torch.cat([obs2, obs1]))  # one pass for both orders
+        return torch.cat([both[:b], both[b:]], 1)
+
+    @classmethod
+    def recipe(cls) -> dict:
+        """AdamW lr 1e-3, weight decay 1e-4, OneCycle (linear, 5 % warm-up), clip 1, batch 8; plus soft Dice
+        (weight 1) for the small objects a third of the moved tuples hold."""
+        return {"optimizer": "adamw", "lr": 1e-3, "weight_decay": 1e-4, "batch_size": 8, "scheduler": "onecycle",
+                "grad_clip": 1.0, "dice_weight": 1.0}

@@ -1,0 +1,81 @@
+"""Run a mask model over a split and write the evaluator's predictions file (needs torch).
+
+Masks are ``sigmoid(logits) > 0.5`` of the model's final full-resolution output;
+no ``outcome`` field is written, so the evaluator reads the outcome from the
+masks with its documented rule. With ``swap`` the model also runs on
+(obs2, obs1) and the file carries ``swapped`` for the order-swap score.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from scod_bench.evaluation.predictions import PredictionWriter
+
+
+@dataclass(frozen=True)
+class PredictRequest:
+    model: str | None
+    checkpoint: Path | None
+    data: Path
+    out: Path
+    swap: bool = False
+    batch_size: int = 16
+    device: str = "cpu"
+    threads: int | None = None
+
+
+def predict_masks(model, a, b):
+    """B x 2 x H x W bool numpy masks: sigmoid(final logits) > 0.5 for inputs (a, b)."""
+    import torch
+
+    from .base import final_logits
+    from .checkpoint import autocast_for
+
+    with autocast_for(a.device):
+        logits = final_logits(model(a, b))
+    return (torch.sigmoid(logits.float()) > 0.5).cpu().numpy()
+
+
+
+def write_predictions(model, data: Path, out: Path, device: str = "cpu", batch_size: int = 16, swap: bool = False,
+                      progress: bool = True) -> dict[str, Any]:
+    """Predict every tuple of the split in ``data``; returns {"tuples", "seconds", "ms_per_pair"}."""
+    import torch
+    from tqdm import tqdm
+
+    from scod_bench.data.torch_dataset import SCODDataset
+
+    ds = SCODDataset(data)
+    model = model.to(device).eval()
+    t0 = time.perf_counter()
+    with torch.no_grad(), PredictionWriter(out) as w, tqdm(total=len(ds), unit="pair", desc="predict",
+                                                            disable=not progress, file=sys.stderr) as bar:
+        for start in range(0, len(ds), batch_size):
+            items = [ds[i] for i in range(start, min(start + batch_size, len(ds)))]
+            a = torch.stack([it["obs1"] for it in items]).to(device)
+            b = torch.stack([it["obs2"] for it in items]).to(device)
+            m = predict_masks(model, a, b)
+            s = predict_masks(model, b, a) if swap else None
+            for k, it in enumerate(items):
+                w.add(it["id"], m[k, 0], m[k, 1], swapped=(s[k, 0], s[k, 1]) if swap else None)
+            bar.update(len(items))
+    dt = time.perf_counter() - t0
+    return {"tuples": len(ds), "seconds": dt, "ms_per_pair": 1000 * dt / len(ds) / (2 if swap else 1)}
+
+
+def predict(req: PredictRequest, progress: bool = True) -> dict[str, Any]:
+    import torch
+
+    from .checkpoint import flush_denormals, load_model
+
+    if req.threads:
+        torch.set_num_threads(req.threads)
+    model, name = load_model(req.model, req.checkpoint)
+    with flush_denormals(req.device == "cpu"):  # subnormal activations slow CPU convolutions
+        res = write_predictions(model, req.data, req.out, req.device, req.batch_size, req.swap, progress)
+    return dict(res, model=name)

@@ -1,0 +1,330 @@
+"""Training loop for mask models (``scod-bench train``; needs torch, not the simulator).
+
+Run directory::
+
+    RUN_DIR/run.json                  model name + config, TrainConfig, data paths, software versions
+    RUN_DIR/checkpoints/step-NNNNNNN.pt   full training state every ``checkpoint_every`` steps (last 2 kept)
+    RUN_DIR/model.pt                  final weights: {"format", "model", "model_config", "state_dict", "step"}
+    RUN_DIR/metrics.jsonl             {"step", "loss", "lr", "samples_per_s", "elapsed_s"} and
+                                      {"step", "val": {metric: value}} lines
+
+Checkpoints are plain dicts of tensors and primitives, loaded with
+``torch.load(..., weights_only=True)``. Batches are a pure function of
+(seed, step), so a run resumed with ``--resume`` after a kill sees the same
+batches as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scod_bench.core.errors import ConfigError, ScodError
+
+from .checkpoint import CHECKPOINT_FORMAT, autocast_for, flush_denormals, model_checkpoint, save_atomic
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation settings (defaults: the model's ``recipe()``, then a config file's ``train`` section)."""
+
+    steps: int = 2000
+    """Optimiser steps."""
+    batch_size: int = 8
+    optimizer: str = "adamw"
+    """adam | adamw."""
+    lr: float = 1e-4
+    weight_decay: float = 0.0
+    """Applied to weights, not to biases and norm parameters."""
+    eps: float = 1e-8
+    scheduler: str = "none"
+    """none | onecycle (linear, 5 % warm-up) | multistep (x0.5 at 50 %, 75 %, 90 % of the steps)."""
+    grad_clip: float | None = None
+    """Max gradient norm (None: no clipping)."""
+    checkpoint_every: int = 100
+    val_every: int = 0
+    """Validate every N steps (0: only at the end)."""
+    log_every: int = 10
+    seed: int = 0
+    max_train_tuples: int | None = None
+    """Train on the first N tuples of the train split only (None: all)."""
+    threads: int | None = None
+    """torch.set_num_threads (None: torch's default)."""
+    val_batch_size: int = 16
+    bf16: bool = True
+    """bfloat16 autocast on CUDA (ignored on the CPU)."""
+    # --- generalizing recipe (all off in the paper-faithful recipes; see scod_bench/models/augment.py) ---
+    photometric: float = 0.0
+    """Photometric augmentation strength in [0, 1] (brightness, contrast, saturation, hue, gamma, noise)."""
+    hflip: bool = False
+    """Mirror pairs and masks left-right with probability 1/2."""
+    swap_order: bool = False
+    """Swap (obs1, obs2) and the mask channels with probability 1/2 (order-swap consistency)."""
+    zoom_out: float = 0.0
+    """Max zoom-out: content shrunk by up to 1 / (1 + zoom_out), reflect-padded (objects as a wide FOV shows
+    them); 0 disables, at most 1.5."""
+    zoom_prob: float = 0.5
+    """Probability of a zoom-out per pair."""
+    dice_weight: float = 0.0
+    """Weight of a soft-Dice term on the final logits added to the model's loss (small objects weigh as much
+    as large ones); 0 disables."""
+
+    def augment(self):
+        from .augment import Augment
+
+        return Augment(self.photometric, self.hflip, self.swap_order, self.zoom_out, self.zoom_prob)
+
+
+@dataclass
+class TrainRequest:
+    model: str
+    data: Path
+    out: Path
+    val: Path | None = None
+    model_overrides: dict[str, Any] = field(default_factory=dict)
+    train_overrides: dict[str, Any] = field(default_factory=dict)
+    device: str = "cpu"
+    resume: bool = False
+
+
+def read_config_file(path: Path | None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A JSON file ``{"model": {...}, "train": {...}}`` -> (model overrides, train overrides)."""
+    if path is None:
+        return {}, {}
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"--config {path}: cannot read JSON ({exc})") from None
+    extra = set(doc) - {"model", "train", "_doc"}
+    if extra:
+        raise ConfigError(f"--config {path}: unknown sections {sorted(extra)} (expected 'model' and 'train')")
+    return dict(doc.get("model", {})), dict(doc.get("train", {}))
+
+
+def make_train_config(model_cls: type, overrides: dict[str, Any]) -> TrainConfig:
+    values = {**getattr(model_cls, "recipe", lambda: {})(), **overrides}
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = set(values) - known
+    if unknown:
+        raise ConfigError(f"TrainConfig has no field(s) {sorted(unknown)}; fields: {sorted(known)}")
+    cfg = TrainConfig(**values)
+    if cfg.optimizer not in ("adam", "adamw"):
+        raise ConfigError(f"optimizer must be adam or adamw, got {cfg.optimizer!r}")
+    if cfg.scheduler not in ("none", "onecycle", "multistep"):
+        raise ConfigError(f"scheduler must be none, onecycle or multistep, got {cfg.scheduler!r}")
+    if cfg.steps < 1 or cfg.batch_size < 1 or cfg.checkpoint_every < 1:
+        raise ConfigError("steps, batch_size and checkpoint_every must be >= 1")
+    if not (0 <= cfg.photometric <= 1 and 0 <= cfg.zoom_out <= 1.5 and 0 <= cfg.zoom_prob <= 1
+            and cfg.dice_weight >= 0):
+        raise ConfigError("need 0 <= photometric <= 1, 0 <= zoom_out <= 1.5, 0 <= zoom_prob <= 1, dice_weight >= 0")
+    return cfg
+
+
+class _Batches:
+    """Collates rows of a ``SCODDataset`` into tensors; caches the epoch permutation."""
+
+    def __init__(self, dataset, batch: int, seed: int, limit: int | None):
+        self.ds, self.batch, self.seed = dataset, batch, seed
+        self.n = min(len(dataset), limit) if limit else len(dataset)
+        self._perm: tuple[int, np.ndarray] | None = None
+
+    def _index(self, p: int) -> int:
+        epoch, k = divmod(p, self.n)
+        if self._perm is None or self._perm[0] != epoch:
+            self._perm = (epoch, np.random.default_rng([self.seed, epoch]).permutation(self.n))
+        return int(self._perm[1][k])
+
+    def __call__(self, step: int):
+        import torch
+
+        items = [self.ds[self._index(p)] for p in range(step * self.batch, (step + 1) * self.batch)]
+        return (torch.stack([it["obs1"] for it in items]), torch.stack([it["obs2"] for it in items]),
+                torch.stack([it["masks"] for it in items]))
+
+
+def _param_groups(model, weight_decay: float) -> list[dict[str, Any]]:
+    decay, no_decay = [], []
+    for name, p in model.named_parameters():
+        if p.requires_grad:
+            (no_decay if p.ndim <= 1 else decay).append(p)
+    return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+
+
+def make_optimizer(model, cfg: TrainConfig):
+    import torch
+
+    groups = _param_groups(model, cfg.weight_decay)
+    if cfg.optimizer == "adam":
+        opt = torch.optim.Adam(groups, lr=cfg.lr, betas=(0.9, 0.999), eps=cfg.eps)
+    else:
+        opt = torch.optim.AdamW(groups, lr=cfg.lr, eps=cfg.eps)
+    if cfg.scheduler == "onecycle":
+        sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.lr, total_steps=cfg.steps + 100, pct_start=0.05,
+                                                    cycle_momentum=False, anneal_strategy="linear")
+    elif cfg.scheduler == "multistep":
+        marks = sorted({max(1, int(cfg.steps * f)) for f in (0.5, 0.75, 0.9)})
+        sched = torch.optim.lr_scheduler.MultiStepLR(opt, marks, gamma=0.5)
+    else:
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 1.0)
+    return opt, sched
+
+
+def validate(model, val_dir: Path, device: str, batch: int) -> dict[str, Any]:
+    """Evaluator metrics of ``model`` on a split (values only)."""
+    from scod_bench.evaluation.evaluate import EvalConfig, evaluate
+
+    from .predict import write_predictions
+
+    with tempfile.TemporaryDirectory() as tmp:
+        preds = Path(tmp) / "val.jsonl"
+        write_predictions(model, val_dir, preds, device=device, batch_size=batch, progress=False)
+        report = evaluate(preds, val_dir, EvalConfig(verify_files=False))
+    return {k: m["value"] for k, m in report["metrics"].items()}
+
+
+def _run_record(req: TrainRequest, model, tcfg: TrainConfig) -> dict[str, Any]:
+    from scod_bench.core.versions import software_versions
+
+    return {"model": req.model, "model_config": dataclasses.asdict(model.cfg), "train": dataclasses.asdict(tcfg),
+            "data": str(req.data), "val": None if req.val is None else str(req.val),
+            "parameters": sum(p.numel() for p in model.parameters())}, software_versions()
+
+
+def _checkpoints(out: Path) -> list[Path]:
+    return sorted((out / "checkpoints").glob("step-*.pt"))
+
+
+def _log(out: Path, rec: dict[str, Any]) -> None:
+    with open(out / "metrics.jsonl", "a") as f:
+        f.write(json.dumps(rec) + "\n")
+
+
+def _trim_log(out: Path, step: int) -> None:
+    """Drop log lines past the checkpoint being resumed from (they will be written again)."""
+    path = out / "metrics.jsonl"
+    if not path.exists():
+        return
+    keep = [ln for ln in path.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= step]
+    tmp = path.with_name(".metrics.jsonl.tmp")
+    tmp.write_text("".join(ln + "\n" for ln in keep))
+    os.replace(tmp, path)
+
+
+def train(req: TrainRequest, progress: bool = True) -> dict[str, Any]:
+    """Train (or fit) ``req.model``; returns {"step", "loss", "val", "model_path"}."""
+    import torch
+
+    from scod_bench.models import make_config, resolve
+
+    cls, preset = resolve(req.model)
+    tcfg = make_train_config(cls, req.train_overrides)
+    torch.manual_seed(tcfg.seed)  # the initial weights depend on the seed only
+    model = cls(make_config(cls, preset, req.model_overrides)).to(req.device)
+    if tcfg.threads:
+        torch.set_num_threads(tcfg.threads)
+    with flush_denormals(req.device == "cpu"):
+        return _train(req, cls, preset, tcfg, model, progress)
+
+
+def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: bool) -> dict[str, Any]:
+    import torch
+    from tqdm import tqdm
+
+    from scod_bench.data.torch_dataset import SCODDataset
+
+    from .augment import soft_dice_loss
+    from .base import final_logits
+
+    out = Path(req.out)
+    record, software = _run_record(req, model, tcfg)
+    existing = _checkpoints(out)
+    if (out / "run.json").exists() and not req.resume:
+        raise ScodError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    if req.resume and (out / "run.json").exists():
+        old = json.loads((out / "run.json").read_text())
+        if {k: old.get(k) for k in record} != record:
+            raise ScodError(f"{out} was started with another model, config or data; --resume needs the same "
+                            "command (or choose another --out)")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "run.json").write_text(json.dumps(dict(record, software=software), indent=1) + "\n")
+
+    if not model.trainable:
+        return _fit_untrainable(req, model, out)
+
+    opt, sched = make_optimizer(model, tcfg)
+    start = 0
+    if req.resume and existing:
+        state = torch.load(existing[-1], map_location=req.device, weights_only=True)
+        model.load_state_dict(state["state_dict"])
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        start = int(state["step"])
+        _trim_log(out, start)
+    batches = _Batches(SCODDataset(req.data), tcfg.batch_size, tcfg.seed, tcfg.max_train_tuples)
+    augment = tcfg.augment()
+    model.train()
+    bar = tqdm(total=tcfg.steps, initial=start, unit="step", desc=f"train {req.model}", disable=not progress,
+               file=sys.stderr)
+    t0, seen, loss_sum, loss_n, last_loss = time.time(), 0, 0.0, 0, math.nan
+    val: dict[str, Any] | None = None
+    for step in range(start, tcfg.steps):
+        obs1, obs2, masks = (x.to(req.device) for x in augment(*batches(step), seed=tcfg.seed, step=step))
+        with autocast_for(req.device, tcfg.bf16):
+            outputs = model(obs1, obs2)
+            loss = model.loss(outputs, masks)
+            if tcfg.dice_weight:
+                loss = loss + tcfg.dice_weight * soft_dice_loss(final_logits(outputs).float(), masks)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if tcfg.grad_clip:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
+        opt.step()
+        sched.step()
+        seen += tcfg.batch_size
+        last_loss = float(loss.detach())
+        loss_sum, loss_n = loss_sum + last_loss, loss_n + 1
+        bar.update(1)
+        bar.set_postfix(loss=f"{last_loss:.4f}")
+        done = step + 1
+        if done % tcfg.log_every == 0 or done == tcfg.steps:
+            _log(out, {"step": done, "loss": loss_sum / loss_n, "lr": sched.get_last_lr()[0],
+                       "samples_per_s": seen / (time.time() - t0), "elapsed_s": time.time() - t0})
+            loss_sum, loss_n = 0.0, 0
+        if done % tcfg.checkpoint_every == 0 or done == tcfg.steps:
+            save_atomic({"format": CHECKPOINT_FORMAT, "model": req.model, "step": done,
+                          "model_config": dataclasses.asdict(model.cfg), "state_dict": model.state_dict(),
+                          "optimizer": opt.state_dict(), "scheduler": sched.state_dict()},
+                         out / "checkpoints" / f"step-{done:07d}.pt")
+            for old in _checkpoints(out)[:-2]:
+                old.unlink()
+        if req.val is not None and ((tcfg.val_every and done % tcfg.val_every == 0) or done == tcfg.steps):
+            model.eval()
+            with torch.no_grad():
+                val = validate(model, req.val, req.device, tcfg.val_batch_size)
+            model.train()
+            _log(out, {"step": done, "val": val})
+    bar.close()
+    save_atomic(model_checkpoint(req.model, model, tcfg.steps), out / "model.pt")
+    return {"step": tcfg.steps, "loss": last_loss, "val": val, "model_path": str(out / "model.pt")}
+
+
+def _fit_untrainable(req: TrainRequest, model, out: Path) -> dict[str, Any]:
+    """Models without parameters (naive subtraction) are fitted on ``val`` through ``model.fit``."""
+    if req.val is None:
+        raise ConfigError(f"{req.model} has no trainable parameters; it is fitted on --val, which is missing")
+    if not hasattr(model, "fit"):
+        raise ConfigError(f"{req.model} has no trainable parameters and no fit() method")
+    val = model.fit(lambda m: validate(m, req.val, req.device, 32))
+    _log(out, {"step": 0, "val": val, "config": dataclasses.asdict(model.cfg)})
+    save_atomic(model_checkpoint(req.model, model, 0), out / "model.pt")
+    return {"step": 0, "loss": None, "val": val, "model_path": str(out / "model.pt")}
