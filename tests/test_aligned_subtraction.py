@@ -76,3 +76,16 @@ def test_it_is_fitted_on_val_and_its_thresholds_come_from_the_grid(tmp_path, gen
         assert res["val"][key] in values
     loaded, name = load_model(None, tmp_path / "run" / "model.pt")
     assert name == "aligned-subtraction" and loaded.cfg.tau == res["val"]["tau"]
+
+
+def test_hysteresis_keeps_the_faint_part_of_a_changed_region_that_touches_a_strong_part():
+    a = _texture()
+    b = a.copy()
+    b[50:60, 50:60] += 0.3  # strong
+    b[60:70, 50:60] += 0.04  # faint, below tau, touching the strong part
+    b[20:30, 90:100] += 0.04  # faint and alone: not a change
+    b = np.clip(b, 0, 1)
+    grown = build_model("aligned-subtraction", {"low_ratio": 0.25}).verdict(a, b).mask
+    plain = build_model("aligned-subtraction", {"low_ratio": 1.0}).verdict(a, b).mask
+    assert grown[62:68, 52:58].mean() > 0.8 and not plain[62:68, 52:58].any()
+    assert not grown[20:30, 90:100].any()
