@@ -1,5 +1,5 @@
-"""The project's own text speaks of the project: figures cite a date, a commit or a command, never a numbered
-work period, and the command line's help renders cleanly."""
+"""The project's own text speaks of the project: figures cite a date, a commit or a command, and the command
+line's help renders cleanly."""
 
 import re
 import subprocess

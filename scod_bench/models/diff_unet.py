@@ -29,6 +29,7 @@ def _block(cin: int, cout: int, groups: int) -> nn.Sequential:
 
 
 @register_model("diff-unet")
+@register_model("diff-unet-small", preset={"width": 16})
 class DiffUNet(MaskModel):
     """obs B x 3 x H x W in [0, 1] -> B x 2 x H x W mask logits (channel 0 for obs1, 1 for obs2)."""
 
