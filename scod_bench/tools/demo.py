@@ -56,6 +56,9 @@ class Baseline:
 BASELINES = (
     Baseline("naive", "naive.pt", "naive subtraction (demo)",
              "max-channel |obs1-obs2| > tau + 3x3 opening; tau fitted on v1 mini val (baselines/checkpoints)"),
+    Baseline("aligned-subtraction", "aligned-subtraction.pt", "aligned subtraction (demo)",
+             "phase-correlation alignment + residual difference + hysteresis + connected components (OpenCV); "
+             "thresholds fitted on v1 mini val (baselines/checkpoints)"),
     Baseline("flownet-s-small", "flownet-s-small.pt", "FlowNet-S-mask small (demo)",
              "width 0.25, shipped CPU checkpoint (baselines/checkpoints; recipe in baselines/README.md)"),
     Baseline("raft-small", "raft-small.pt", "RAFT-mask small (demo)",
