@@ -19,7 +19,7 @@ import math
 import multiprocessing as mp
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from scod_bench.core.errors import SamplingError, ScodError
@@ -50,17 +50,27 @@ class GenerateRequest:
 
 def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = False) -> SCTuple:
     """Tuple ``plan.index`` of ``spec`` in an open session whose camera matches the spec."""
+    from scod_bench.core.seeding import rng_for
     from scod_bench.sim.layout import SceneConfig, build_layout
+    from scod_bench.sim.randomize import randomize_layout
     from scod_bench.sim.session import CameraConfig
+    from scod_bench.sim.start import StartConfig
 
     from .experiment import ActionConfig, ExperimentConfig, Want, run_sc_experiment
     from .procedural import run_procedural_tuple
 
     scene = SceneConfig(plan.family, plan.scene_seed, spec.palettes, spec.object_set)
     layout = build_layout(scene)
+    camera, start = CameraConfig(spec.fov_deg, spec.resolution), StartConfig()
+    if spec.randomization is not None:  # the look of tuple i: its own stream, drawn from (version, split, i)
+        rng = rng_for("randomize", spec.data_version, spec.name, plan.index)
+        layout, look = randomize_layout(layout, spec.randomization, rng)
+        camera = CameraConfig(round(look.fov_deg, 3), spec.resolution)
+        start = replace(start, head_pan=(look.head_pan, look.head_pan),
+                        head_tilt=tuple(v + look.head_tilt_offset for v in start.head_tilt))
+        session.set_fov(camera.fov_deg)
     session.load(layout, fresh=True)  # no physics history: tuple i depends on (version, split, i) only
-    cfg = ExperimentConfig(scene=scene, camera=CameraConfig(spec.fov_deg, spec.resolution),
-                           actions=ActionConfig(dofs=spec.dofs))
+    cfg = ExperimentConfig(scene=scene, camera=camera, actions=ActionConfig(dofs=spec.dofs), start=start)
     want = Want(plan.target, unambiguous=spec.exclude_ambiguous)
     for attempt in range(spec.max_attempts):
         seed = plan.attempt_seed(spec, attempt)
@@ -90,6 +100,8 @@ def _session_for(spec: SplitSpec):
     from scod_bench.sim.session import CameraConfig
 
     camera = CameraConfig(spec.fov_deg, spec.resolution)
+    if _SESSION is not None and spec.randomization is None and _SESSION.fov_deg != spec.fov_deg:
+        _SESSION.set_fov(spec.fov_deg)  # after a randomized split in the same process
     if _SESSION is not None and _SESSION.camera != camera:  # another split in the same process
         _SESSION.close()
         _SESSION = None

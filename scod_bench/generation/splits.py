@@ -24,6 +24,7 @@ from scod_bench.catalogue import load_catalogue
 from scod_bench.core.errors import ConfigError
 from scod_bench.core.seeding import derive_seed, rng_for
 from scod_bench.core.tuples import OUTCOMES
+from scod_bench.sim.randomize import Randomization
 
 KINDS = ("procedural", "sc-experiment")
 VARIANT_SEP = "+"
@@ -62,6 +63,8 @@ class SplitSpec:
     shard_size: int
     max_attempts: int
     variant: str | None = None  # e.g. "res256": fields overridden by splits/<version>/variants/<variant>.json
+    randomization: Randomization | None = None
+    """Domain randomization of every tuple's look (``sim.randomize``; train-dr); None: the palettes' look."""
 
     def size(self, size: str | int) -> int:
         """Number of tuples for ``size`` ("mini", "full" or an integer)."""
@@ -132,6 +135,7 @@ def load_spec(name: str, version: str = "v1") -> SplitSpec:
         sizes={k: int(v) for k, v in d["sizes"].items()}, outcome_mix={k: float(v) for k, v in d["outcome_mix"].items()},
         exclude_ambiguous=bool(d["exclude_ambiguous"]), tuples_per_scene=int(d["tuples_per_scene"]),
         shard_size=int(d["shard_size"]), max_attempts=int(d["max_attempts"]),
+        randomization=None if d.get("randomization") is None else Randomization.from_dict(d["randomization"]),
     )
     _validate(spec, path)
     return replace(spec, variant=variant, **_variant_overrides(base, variant)) if variant else spec

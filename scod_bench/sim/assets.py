@@ -54,13 +54,28 @@ def make_texture(pattern: str, colors, nx: int, ny: int, px: int = 32) -> Path:
         row = yy // (px // 2)
         sel = ((xx + (row % 3) * px // 3) // px + row) % 2 == 1
         sel |= (yy % (px // 2)) == 0
+    elif pattern in ("noise", "gradient"):
+        img = _blend_texture(pattern, c0, c1, h, w, px, key)
+        sel = None
     else:
         sel = np.zeros((h, w), bool)
-    img = np.where(sel[..., None], c1, c0).astype(np.uint8)
+    if sel is not None:
+        img = np.where(sel[..., None], c1, c0).astype(np.uint8)
     tmp = path.with_suffix(f".{os.getpid()}.tmp.png")
     cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     os.replace(tmp, path)
     return path
+
+
+def _blend_texture(pattern: str, c0, c1, h: int, w: int, px: int, key: str) -> np.ndarray:
+    """``noise``: smooth value noise with one feature per period; ``gradient``: a ramp per period (uint8 RGB)."""
+    if pattern == "noise":
+        rng = np.random.default_rng(int(key, 16))
+        coarse = rng.random((max(2, h // px + 2), max(2, w // px + 2))).astype(np.float32)
+        a = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC).clip(0, 1)
+    else:
+        a = ((np.arange(w) % px) / max(1, px - 1)).astype(np.float32)[None, :].repeat(h, 0)
+    return (c0 * (1 - a[..., None]) + c1 * a[..., None]).clip(0, 255).astype(np.uint8)
 
 
 def _material(color, texture: Path | None = None, roughness: float = 0.7) -> sapien.render.RenderMaterial:
@@ -131,9 +146,10 @@ def build_wall(scene, wall: WallSpec, layout: HomeLayout):
     r = wall.rect
     b = scene.create_actor_builder()
     length = 2 * max(r.hx, r.hy)
-    n = int(round(length / layout.wall_tile_m))
-    shade = tuple(max(c - 0.06, 0) for c in wall.color)
-    tex = make_texture(layout.wall_pattern, (wall.color, shade), min(n, 64), 1)
+    n = int(round(length / (wall.tile_m or layout.wall_tile_m)))
+    step = 0.06 if wall.contrast is None else wall.contrast
+    shade = tuple(min(max(c - step, 0), 1) for c in wall.color)
+    tex = make_texture(wall.pattern or layout.wall_pattern, (wall.color, shade), min(n, 64), 1)
     half = [r.hx, r.hy, wall.height / 2]
     b.add_box_collision(half_size=half)
     b.add_box_visual(half_size=half, material=_material((1, 1, 1), tex, 0.9))
@@ -259,8 +275,9 @@ def build_lighting(scene, layout: HomeLayout) -> None:
     light = layout.lighting
     scene.set_ambient_light(list(light.ambient))
     scene.add_directional_light(list(light.sun_direction), list(light.sun_color), shadow=False)
-    for x, y, z, intensity in light.room_lights:
-        scene.add_point_light([x, y, z], [intensity] * 3, shadow=False)
+    colors = light.room_light_colors or ((1.0, 1.0, 1.0),) * len(light.room_lights)
+    for (x, y, z, intensity), color in zip(light.room_lights, colors):
+        scene.add_point_light([x, y, z], [intensity * c for c in color], shadow=False)
 
 
 def build_home(scene, layout: HomeLayout, cat: Catalogue) -> dict[str, object]:

@@ -84,6 +84,12 @@ class WallSpec:
     height: float
     color: RGB
     exterior: bool
+    pattern: str | None = None
+    """Texture of this wall (``sim.randomize``); None: the layout's ``wall_pattern``."""
+    tile_m: float | None = None
+    """Texture period (m); None: the layout's ``wall_tile_m``."""
+    contrast: float | None = None
+    """Value step to the texture's second colour; None: 0.06 darker."""
 
 
 @dataclass(frozen=True)
@@ -134,6 +140,8 @@ class Lighting:
     sun_direction: tuple[float, float, float]
     sun_color: RGB
     room_lights: tuple[tuple[float, float, float, float], ...]  # x, y, z (m), intensity
+    room_light_colors: tuple[RGB, ...] = ()
+    """Colour per room light (``sim.randomize``); empty: white."""
 
 
 @dataclass(frozen=True)

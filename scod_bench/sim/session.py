@@ -100,6 +100,8 @@ class SimSession:
         camera.validate()
         ensure_runtime_dir()
         self.camera = camera
+        self.fov_deg = camera.fov_deg
+        """The field of view of the next rebuilt scene (``set_fov``)."""
         self.backend = backend
         self.env = self._make_env(layout)
         self.layout = layout
@@ -139,6 +141,17 @@ class SimSession:
     @property
     def robot(self):
         return self.env.agent.robot
+
+    def set_fov(self, fov_deg: float) -> None:
+        """Use this vertical field of view (deg) from the next scene rebuild on (``load(..., fresh=True)``).
+
+        The camera is rebuilt with the scene, so this costs nothing beyond the rebuild that every
+        generated tuple does anyway; ``self.camera`` keeps the session's nominal camera."""
+        from . import env as _env
+
+        CameraConfig(fov_deg, self.camera.resolution).validate()
+        self.env._custom_sensor_configs[_env.CAMERA_UID]["fov"] = math.radians(fov_deg)
+        self.fov_deg = fov_deg
 
     def load(self, layout: HomeLayout, fresh: bool = False) -> None:
         """Make ``layout`` the current scene. Rebuilds it if the layout differs or ``fresh``:

@@ -48,6 +48,8 @@ class StartConfig:
     """Probabilities of immovable / object / furniture-object / open starts."""
     torso_lift: tuple[float, float] = (0.10, 0.16)
     head_tilt: tuple[float, float] = (0.9, 1.0)
+    head_pan: tuple[float, float] = (0.0, 0.0)
+    """Head pan range of lowered-arm starts (0: looking straight ahead; randomized splits jitter it)."""
     shoulder_lift: tuple[float, float] = (0.64, 0.68)
     elbow_flex: tuple[float, float] = (0.28, 0.32)
     wrist_flex: tuple[float, float] = (0.48, 0.52)
@@ -78,7 +80,8 @@ def sample_joints(rng: np.random.Generator, cfg: StartConfig) -> dict[str, float
     """Arm lowered and extended, head tilted down so the sweep is in view."""
     return {
         "torso_lift_joint": _u(rng, cfg.torso_lift),
-        "head_pan_joint": 0.0,
+        # drawn only when asked for (randomized splits), so the other splits' draws are unchanged
+        "head_pan_joint": 0.0 if cfg.head_pan == (0.0, 0.0) else _u(rng, cfg.head_pan),
         "head_tilt_joint": _u(rng, cfg.head_tilt),
         "shoulder_pan_joint": _u(rng, cfg.shoulder_pan),
         "shoulder_lift_joint": _u(rng, cfg.shoulder_lift),
