@@ -82,3 +82,11 @@ def test_generated_train_dr_tuples_vary_their_view_and_look(tmp_path):
     assert all(35.0 <= f <= 60.0 for f in t["fov_deg"]) and len(set(t["fov_deg"])) == 3
     assert set(t["palette"]) == {"randomized"}
     assert json.loads((out / "manifest.json").read_text())["split"] == "train-dr"
+
+
+def test_a_home_never_gets_more_point_lights_than_sapien_renders():
+    big = build_layout(SceneConfig("apartment", 11))  # 6 rooms: 18 lights asked for
+    assert len(big.rooms) == 6
+    for seed in range(20):
+        out, _ = randomize_layout(big, Randomization(lights_per_room=(3, 3)), np.random.default_rng(seed))
+        assert len(out.lighting.room_lights) == min(10, 3 * len(big.rooms)) == len(out.lighting.room_light_colors)

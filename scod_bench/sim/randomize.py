@@ -52,7 +52,9 @@ class Randomization:
     """Directional light intensity."""
     sun_elevation_deg: tuple[float, float] = (20.0, 85.0)
     lights_per_room: tuple[int, int] = (1, 3)
-    """Point lights per room (inclusive)."""
+    """Point lights per room (inclusive), at most ``max_point_lights`` in the whole home."""
+    max_point_lights: int = 10
+    """SAPIEN's shaders light a scene with at most 10 point lights and drop the rest (with a warning)."""
     light_intensity: tuple[float, float] = (1.0, 9.0)
     color_temperature_k: tuple[float, float] = (2700.0, 7500.0)
     """Colour temperature of every light (K)."""
@@ -71,6 +73,8 @@ class Randomization:
         bad = [p for p in self.patterns if p not in PATTERNS]
         if bad or not self.patterns:
             raise ConfigError(f"randomization patterns {bad or '[]'} not in {PATTERNS}")
+        if not 1 <= self.max_point_lights <= 10:
+            raise ConfigError(f"randomization max_point_lights {self.max_point_lights}: SAPIEN lights at most 10")
         if not (20.0 <= self.fov_deg[0] <= self.fov_deg[1] <= 75.0):
             raise ConfigError(f"randomization fov_deg {self.fov_deg} must lie in [20, 75] (90 is test-gen's)")
         for name in ("saturation", "value", "tile_m", "contrast", "ambient", "sun", "sun_elevation_deg",
@@ -134,6 +138,8 @@ def _lighting(rng: np.random.Generator, rz: Randomization, layout: HomeLayout) -
     lights, colors = [], []
     for x0, y0, x1, y1 in layout.rooms:
         for _ in range(int(rng.integers(rz.lights_per_room[0], rz.lights_per_room[1] + 1))):
+            if len(lights) == rz.max_point_lights:
+                break
             lights.append((_u(rng, (x0 + 0.2, x1 - 0.2)), _u(rng, (y0 + 0.2, y1 - 0.2)),
                            _u(rng, (1.2, height - 0.15)), _u(rng, rz.light_intensity)))
             colors.append(kelvin_rgb(_u(rng, rz.color_temperature_k)))
