@@ -47,6 +47,24 @@ def cmd_leaderboard(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    from scod_bench.core.atomic import write_atomic
+    from scod_bench.evaluation.compare import CompareConfig, compare_methods, format_comparison, plot_comparison
+    from scod_bench.evaluation.evaluate import EvalConfig
+    from scod_bench.evaluation.metrics import BootstrapConfig
+
+    cfg = CompareConfig(BootstrapConfig(resamples=args.resamples), args.alpha, EvalConfig(verify_files=not args.no_verify))
+    report = compare_methods(args.predictions, args.data, args.names, cfg)
+    print(format_comparison(report), end="")
+    if args.json:
+        write_atomic(args.json, json.dumps(report, indent=1) + "\n")
+        print(f"report: {args.json}")
+    if args.plot:
+        plot_comparison(report, args.plot)
+        print(f"figure: {args.plot}")
+    return 0
+
+
 def _add_leaderboard_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--leaderboard", type=Path, default=Path("leaderboard/leaderboard.json"),
                    help="leaderboard JSON (default: leaderboard/leaderboard.json)")
@@ -63,6 +81,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--json", type=Path, default=None, help="also write the full report as JSON here")
     ev.add_argument("--no-verify", action="store_true", help="skip re-hashing the split's files")
     ev.set_defaults(func=cmd_evaluate)
+
+    cp = sub.add_parser("compare", help="paired comparison of predictions files on the same split (Δ, CIs, p-values)",
+                        description="Compare predictions files 2..k with the first on the same tuples: paired, "
+                                    "outcome-stratified bootstrap of the differences in movable IoU, immovable, "
+                                    "free-space and balanced accuracy (95 % CIs, two-sided p-values), an exact "
+                                    "McNemar test on outcome correctness, Holm's correction over the comparisons, "
+                                    "and the same differences per factor and per moved-object size.")
+    cp.add_argument("predictions", type=Path, nargs="+", help="two or more predictions .jsonl; the first is the reference")
+    cp.add_argument("--data", type=Path, required=True, help="split directory all files are for")
+    cp.add_argument("--names", nargs="+", default=None, help="method names, one per file (default: file names)")
+    cp.add_argument("--json", type=Path, default=None, help="also write the full report as JSON here")
+    cp.add_argument("--plot", type=Path, default=None, help="also draw movable IoU and its Δ per size bin (PNG)")
+    cp.add_argument("--resamples", type=int, default=5000, help="bootstrap resamples (default: 5000)")
+    cp.add_argument("--alpha", type=float, default=0.05, help="significance level after Holm (default: 0.05)")
+    cp.add_argument("--no-verify", action="store_true", help="skip re-hashing the split's files")
+    cp.set_defaults(func=cmd_compare)
 
     sm = sub.add_parser("submit", help="evaluate predictions and add them to a leaderboard JSON",
                         description="Run the evaluator on PREDICTIONS and append the result to the leaderboard "

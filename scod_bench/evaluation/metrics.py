@@ -95,22 +95,33 @@ class StratifiedBootstrap:
             if len(members):
                 self.draws.append(members[rng.integers(0, len(members), size=(cfg.resamples, len(members)))])
 
-    def mean_ci(self, values: np.ndarray, defined: np.ndarray) -> tuple[float, float] | None:
-        """CI of the mean of ``values`` over the tuples where ``defined`` (both length-n arrays)."""
+    def means(self, values: np.ndarray, defined: np.ndarray) -> np.ndarray:
+        """Bootstrap distribution of the mean of ``values`` over the tuples where ``defined`` (length-n
+        arrays); resamples in which no tuple is defined are left out (empty array if none has one)."""
         vals = np.where(defined, values, 0.0)
         sums = sum(vals[d].sum(axis=1) for d in self.draws)
         counts = sum(defined[d].sum(axis=1) for d in self.draws)
         ok = counts > 0
-        if not np.any(ok):
-            return None
-        means = sums[ok] / counts[ok]
-        return self._interval(means)
+        return sums[ok] / counts[ok] if np.any(ok) else np.empty(0)
+
+    def mean_ci(self, values: np.ndarray, defined: np.ndarray) -> tuple[float, float] | None:
+        """CI of the mean of ``values`` over the tuples where ``defined`` (both length-n arrays)."""
+        means = self.means(values, defined)
+        return self._interval(means) if len(means) else None
+
+    def balanced_accuracy_means(self, correct: np.ndarray) -> np.ndarray:
+        """Bootstrap distribution of the mean per-class recall (``correct``: length-n 0/1 floats)."""
+        if not self.draws:
+            return np.empty(0)
+        return np.mean([correct[d].mean(axis=1) for d in self.draws], axis=0)
 
     def balanced_accuracy_ci(self, correct: np.ndarray) -> tuple[float, float] | None:
-        if not self.draws:
-            return None
-        means = np.mean([correct[d].mean(axis=1) for d in self.draws], axis=0)
-        return self._interval(means)
+        means = self.balanced_accuracy_means(correct)
+        return self._interval(means) if len(means) else None
+
+    def interval(self, stats: np.ndarray) -> tuple[float, float]:
+        """Percentile interval of a bootstrap distribution at ``cfg.level``."""
+        return self._interval(stats)
 
     def _interval(self, stats: np.ndarray) -> tuple[float, float]:
         a = (1.0 - self.cfg.level) / 2.0
