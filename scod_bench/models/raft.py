@@ -72,11 +72,11 @@ class BottleneckBlock(nn.Module):
 class Encoder(nn.Module):
     """Image -> features at 1/8 resolution: 7x7/2 stem, three stages (strides 1, 2, 2), 1x1 projection."""
 
-    def __init__(self, out_dim: int, norm: str, small: bool):
+    def __init__(self, out_dim: int, norm: str, small: bool, in_channels: int = 3):
         super().__init__()
         block = BottleneckBlock if small else ResidualBlock
         widths = (32, 64, 96) if small else (64, 96, 128)
-        self.stem = nn.Sequential(nn.Conv2d(3, widths[0], 7, 2, 3), _norm(norm, widths[0]), nn.ReLU(inplace=True))
+        self.stem = nn.Sequential(nn.Conv2d(in_channels, widths[0], 7, 2, 3), _norm(norm, widths[0]), nn.ReLU(inplace=True))
         layers, cin = [], widths[0]
         for w, stride in zip(widths, (1, 2, 2)):
             layers += [block(cin, w, norm, stride), block(w, w, norm, 1)]
@@ -199,6 +199,7 @@ def convex_upsample(x: torch.Tensor, weights: torch.Tensor, factor: int = 8) -> 
 
 @register_model("raft")
 @register_model("raft-small", preset={"small": True})
+@register_model("raft-small-diff", preset={"small": True, "diff_context": True})
 class RAFTMask(MaskModel):
     """RAFT-mask: obs B x 3 x H x W in [0, 1] (H, W divisible by 8, >= 128 for 4 levels) -> list of
     ``iters`` full-resolution B x 2 x H x W logit maps (the last is the prediction)."""
@@ -214,6 +215,9 @@ class RAFTMask(MaskModel):
         corr_levels: int = 4
         corr_radius: int | None = None
         """Lookup radius (default 3 small, 4 full)."""
+        diff_context: bool = False
+        """A variant, not the paper's: the context encoder reads (obs1, obs2, |obs1 - obs2|) instead of obs1
+        alone, giving the GRU the change cue diff-unet sees directly."""
 
     def __init__(self, cfg: "RAFTMask.Config"):
         super().__init__(cfg)
@@ -221,7 +225,8 @@ class RAFTMask(MaskModel):
         self.hidden, self.context = (96, 64) if small else (128, 128)
         radius = cfg.corr_radius if cfg.corr_radius is not None else (3 if small else 4)
         self.fnet = Encoder(128 if small else 256, "instance", small)
-        self.cnet = Encoder(self.hidden + self.context, "none" if small else "batch", small)
+        self.cnet = Encoder(self.hidden + self.context, "none" if small else "batch", small,
+                            in_channels=9 if cfg.diff_context else 3)
         self.corr = FixedCorrelation(cfg.corr_levels, radius)
         self.update = UpdateBlock(cfg.corr_levels * (2 * radius + 1) ** 2, self.hidden, self.context, small)
 
@@ -234,7 +239,8 @@ class RAFTMask(MaskModel):
         f = self.fnet(torch.cat([x1, x2], 0))
         f1, f2 = f.chunk(2, 0)
         corr = self.corr(f1, f2)
-        net, ctx = torch.split(self.cnet(x1), [self.hidden, self.context], 1)
+        context_in = torch.cat([x1, x2, (obs1 - obs2).abs()], 1) if self.cfg.diff_context else x1
+        net, ctx = torch.split(self.cnet(context_in), [self.hidden, self.context], 1)
         net, ctx = torch.tanh(net), torch.relu(ctx)
         mask = torch.zeros(obs1.shape[0], 2, h // 8, w // 8, device=obs1.device, dtype=obs1.dtype)
         outputs = []
