@@ -71,3 +71,27 @@ def test_rle_of_the_wrong_size_is_rejected():
     with pytest.raises(rle.RLEError, match="64x64 does not match the image size 128x128"):
         rle.decode(r, (128, 128))
 
+
+
+def test_uncompressed_counts_decode_to_the_same_mask_as_pycocotools():
+    from pycocotools import mask as coco
+
+    rng = np.random.default_rng(3)
+    m = rng.random((16, 12)) > 0.7
+    obj = coco.frPyObjects({"size": [16, 12], "counts": _runs(m)}, 16, 12)
+    assert np.array_equal(rle.decode({"size": [16, 12], "counts": _runs(m)}), m)
+    assert np.array_equal(coco.decode(obj).astype(bool), m)
+
+
+def test_uncompressed_counts_must_be_non_negative_integers_covering_the_image():
+    with pytest.raises(rle.RLEError, match="non-negative integers"):
+        rle.decode({"size": [2, 2], "counts": [1, -1, 4]})
+    with pytest.raises(rle.RLEError, match="cover 3 pixels"):
+        rle.decode({"size": [2, 2], "counts": [1, 2]})
+
+
+def _runs(m: np.ndarray) -> list[int]:
+    """Column-major run lengths, first run of zeros (COCO's uncompressed RLE)."""
+    flat = m.T.ravel().astype(np.int8)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], flat, [1 - flat[-1]]])))
+    return np.diff(np.concatenate([[0], edges])).tolist()

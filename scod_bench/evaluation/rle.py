@@ -3,6 +3,8 @@
 A mask is an ``H x W`` array (bool or uint8, 1 = foreground). Its RLE is
 ``{"size": [H, W], "counts": str}``: pycocotools' compressed counts (column-major
 runs, starting with a run of zeros), decoded to ASCII text so it fits in JSON.
+Readers also accept COCO's uncompressed form, ``"counts": [int, ...]`` (the same
+runs as plain non-negative integers), as pycocotools does.
 
 ``counts`` strings from outside are validated here *before* pycocotools sees them:
 its C decoder does no bounds checks, so a malformed string could write past the
@@ -72,12 +74,19 @@ def validate(obj: Any, shape: tuple[int, int] | None = None) -> tuple[int, int]:
     if (not isinstance(size, list) or len(size) != 2
             or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
         raise RLEError(f"RLE 'size' must be [H, W] with positive integers, got {size!r}")
-    if not isinstance(counts, str):
-        raise RLEError(f"RLE 'counts' must be a string (compressed COCO RLE), got {type(counts).__name__}")
+    if isinstance(counts, list):
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in counts):
+            raise RLEError("uncompressed RLE 'counts' must be a list of non-negative integers")
+        runs = counts
+    elif isinstance(counts, str):
+        runs = None
+    else:
+        raise RLEError(f"RLE 'counts' must be a string (compressed COCO RLE) or a list of integers "
+                       f"(uncompressed), got {type(counts).__name__}")
     h, w = size
     if shape is not None and (h, w) != tuple(shape):
         raise RLEError(f"RLE size {h}x{w} does not match the image size {shape[0]}x{shape[1]}")
-    total = sum(parse_counts(counts))
+    total = sum(runs if runs is not None else parse_counts(counts))
     if total != h * w:
         raise RLEError(f"RLE runs cover {total} pixels, not H*W = {h * w}")
     return h, w
@@ -86,5 +95,9 @@ def validate(obj: Any, shape: tuple[int, int] | None = None) -> tuple[int, int]:
 def decode(obj: dict[str, Any], shape: tuple[int, int] | None = None) -> np.ndarray:
     """Validated RLE -> ``H x W`` bool mask."""
     h, w = validate(obj, shape)
-    m = _coco.decode({"size": [h, w], "counts": obj["counts"].encode("ascii")})
+    counts = obj["counts"]
+    if isinstance(counts, list):  # column-major runs, alternating background / foreground
+        values = np.arange(len(counts)) % 2 == 1
+        return np.repeat(values, counts).reshape(w, h).T.copy()
+    m = _coco.decode({"size": [h, w], "counts": counts.encode("ascii")})
     return m.astype(bool)
