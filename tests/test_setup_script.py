@@ -77,3 +77,20 @@ def test_no_entry_for_the_release_fails(sources):
 def test_the_script_names_no_host_of_its_own():
     text = SETUP.read_text()
     assert not re.search(r"[a-z]+://", text), "setup.sh must derive mirror URIs from the machine's apt sources"
+
+
+def test_the_generation_constraints_pin_every_package_the_rows_record():
+    from scod_bench.core.versions import software_versions
+
+    pins = {}
+    for line in (SETUP.parents[1] / "constraints" / "v1.txt").read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, _, version = line.partition("==")
+            pins[name.lower().replace("_", "-")] = version
+    recorded = {"sapien": "sapien", "mani_skill": "mani-skill", "numpy": "numpy", "opencv": "opencv-python-headless"}
+    assert set(recorded.values()) | {"pyarrow", "datasets", "pillow"} <= set(pins)
+    assert all(pins.values())
+    versions = software_versions()
+    for key, dist in recorded.items():
+        if versions.get(key) is not None:  # the installed versions are the pinned ones (set-up's environment)
+            assert versions[key] == pins[dist], (key, versions[key], pins[dist])
