@@ -31,6 +31,15 @@ def cmd_predict(args) -> int:
     return 0
 
 
+def cmd_new_model(args) -> int:
+    from scod_bench.models.template import write_template
+
+    for path in write_template(args.name, args.out):
+        print(f"wrote {path}")
+    print(f"next: see {args.out / 'README.md'} (train, predict, submit, compare)")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this group's subcommands to the ``scod-bench`` parser."""
     tr = sub.add_parser("train", help="train a mask model (registered name or path/to/file.py:Class)",
@@ -64,3 +73,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     pr.add_argument("--quiet", action="store_true", help="no progress bar")
     pr.set_defaults(func=cmd_predict)
+
+    nm = sub.add_parser("new-model", help="write a runnable model file, train config and README for a new architecture",
+                        description="Write OUT/<name>.py (a MaskModel subclass with a Config and a recipe), "
+                                    "OUT/<name>.json (a training config) and OUT/README.md with the commands that "
+                                    "train, predict, submit and compare it. Nothing is overwritten.")
+    nm.add_argument("name", help="model name, lower case with '-' (e.g. my-net)")
+    nm.add_argument("--out", type=Path, required=True, help="directory to write into (created)")
+    nm.set_defaults(func=cmd_new_model)

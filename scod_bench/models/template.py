@@ -1,0 +1,101 @@
+"""``scod-bench new-model``: a runnable starting point for a new mask architecture (no simulator).
+
+``write_template("my-net", DIR)`` writes
+
+    DIR/my_net.py     a MaskModel subclass with a Config dataclass and a recipe (edit the network here)
+    DIR/my_net.json   a CPU training config ({"model": {...}, "train": {...}})
+    DIR/README.md     the commands that train, predict, submit and compare it
+
+The model is loaded by path (``--model DIR/my_net.py:MyNet``), so nothing needs registering.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from scod_bench.core.atomic import write_atomic
+from scod_bench.core.errors import ConfigError
+
+_MODEL = '''"""{title}: a mask model for scod-bench (written by `scod-bench new-model {name}`).
+
+forward(obs1, obs2): B x 3 x H x W float32 RGB in [0, 1] -> B x 2 x H x W mask logits
+(channel 0: where obs1 differs, channel 1: where obs2 differs). Replace the network below.
+"""
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from scod_bench.models.base import MaskModel
+
+
+class {cls}(MaskModel):
+    @dataclass
+    class Config:
+        width: int = 16
+        """Channels of the hidden layers."""
+
+    def __init__(self, cfg):
+        super().__init__(cfg)
+        w = cfg.width
+        self.net = nn.Sequential(
+            nn.Conv2d(9, w, 3, padding=1), nn.ReLU(inplace=True),
+            nn.Conv2d(w, w, 3, padding=2, dilation=2), nn.ReLU(inplace=True),
+            nn.Conv2d(w, w, 3, padding=4, dilation=4), nn.ReLU(inplace=True),
+            nn.Conv2d(w, 2, 1))
+
+    def forward(self, obs1: torch.Tensor, obs2: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([obs1, obs2, (obs1 - obs2).abs()], 1))
+
+    @classmethod
+    def recipe(cls) -> dict:
+        """Default TrainConfig fields (a config file's "train" section overrides them)."""
+        return {{"optimizer": "adamw", "lr": 1e-3, "weight_decay": 1e-4, "batch_size": 8, "scheduler": "onecycle",
+                "grad_clip": 1.0}}
+'''
+
+_README = '''# {title}
+
+A mask model for the scod-bench benchmark, started with `scod-bench new-model {name}`.
+Edit `{file}` (the network, its Config and its recipe) and `{config}` (the training run).
+
+```bash
+# train (a split directory from `scod-bench generate --split train --size 4000`, validation on mini val)
+scod-bench train --model {dir}/{file}:{cls} --config {dir}/{config} --data DATA/train --val DATA/val --out runs/{name}
+# predict a test split, also on swapped inputs (order-swap consistency)
+scod-bench predict --checkpoint runs/{name}/model.pt --data DATA/test-id --out {name}-test-id.jsonl --swap
+# score it and add it to a leaderboard
+scod-bench submit {name}-test-id.jsonl --data DATA/test-id --name "{title}" --leaderboard leaderboard/leaderboard.json
+# compare it with a baseline on the same tuples (paired bootstrap, McNemar, Holm)
+scod-bench predict --checkpoint baselines/checkpoints/naive.pt --data DATA/test-id --out naive-test-id.jsonl --swap
+scod-bench compare naive-test-id.jsonl {name}-test-id.jsonl --data DATA/test-id --names naive {name} --plot {name}-vs-naive.png
+```
+'''
+
+
+def _names(name: str) -> tuple[str, str]:
+    """(module file stem, class name) for a model name such as ``my-net``."""
+    if not re.fullmatch(r"[a-z][a-z0-9]*(?:[-_][a-z0-9]+)*", name):
+        raise ConfigError(f"model name {name!r}: use lower-case letters, digits and '-' (e.g. my-net)")
+    stem = name.replace("-", "_")
+    return stem, "".join(p.capitalize() for p in re.split(r"[-_]", name))
+
+
+def write_template(name: str, out: str | Path, steps: int = 1500) -> list[Path]:
+    """Write the model file, its config and a README into ``out``; refuses to overwrite anything."""
+    stem, cls = _names(name)
+    out = Path(out)
+    files = {out / f"{stem}.py": None, out / f"{stem}.json": None, out / "README.md": None}
+    existing = [str(p) for p in files if p.exists()]
+    if existing:
+        raise ConfigError(f"{', '.join(existing)} already exist(s); choose another --out or remove them")
+    title = " ".join(p.capitalize() for p in re.split(r"[-_]", name))
+    config = {"_doc": f"CPU training run for {name}", "model": {"width": 16},
+              "train": {"steps": steps, "batch_size": 8, "checkpoint_every": 100, "val_every": 500, "log_every": 25}}
+    texts = [_MODEL.format(title=title, name=name, cls=cls), json.dumps(config, indent=2) + "\n",
+             _README.format(title=title, name=name, cls=cls, dir=out.as_posix(), file=f"{stem}.py",
+                            config=f"{stem}.json")]
+    return [write_atomic(p, text) for p, text in zip(files, texts)]
