@@ -90,6 +90,9 @@ def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = Fal
 
 # --- workers -------------------------------------------------------------------------
 
+RECYCLE_TUPLES = 400
+"""Tuples a worker makes for a randomized split before it is replaced by a fresh process."""
+
 _SESSION = None
 
 
@@ -260,8 +263,12 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     bar = tqdm(total=len(indices) + len(cached), initial=len(cached), unit="tuple", desc=req.spec.dataset_id,
                disable=not progress, file=sys.stderr)
     pool = None
-    if req.workers > 1 and len(indices) > 1:
-        pool = mp.get_context("spawn").Pool(min(req.workers, len(indices)))
+    randomized = req.spec.randomization is not None
+    if (req.workers > 1 or randomized) and len(indices) > 1:
+        # A randomized scene leaves ~3 MB behind in SAPIEN/ManiSkill per rebuild (measured on train-dr: 1.24 GB
+        # resident after 12 tuples, 1.97 GB after 250), so its workers are replaced every RECYCLE_TUPLES tuples.
+        pool = mp.get_context("spawn").Pool(min(req.workers, len(indices)),
+                                            maxtasksperchild=RECYCLE_TUPLES if randomized else None)
         rows_iter = pool.imap(_make_row_task, [(req.spec, k, mcap_dir) for k in indices])
     else:
         rows_iter = (make_row(req.spec, k, mcap_dir) for k in indices)

@@ -10,6 +10,9 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import shutil
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -28,11 +31,37 @@ Y_UP_TO_Z_UP = [math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0]  # +90 deg about x
 CYL_UPRIGHT = [math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0]  # SAPIEN cylinders lie along x
 
 
+_EPHEMERAL_DIR: Path | None = None
+
+
 def texture_dir() -> Path:
+    """Where textures are written: the shared content-addressed cache, or the scene-private directory of
+    ``ephemeral_textures``."""
+    if _EPHEMERAL_DIR is not None:
+        return _EPHEMERAL_DIR
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     d = Path(base) / "scod-bench" / "textures"
     d.mkdir(parents=True, exist_ok=True)
     return d
+
+
+@contextmanager
+def ephemeral_textures(enabled: bool = True):
+    """Inside the block, textures go to a private temporary directory that is deleted afterwards, and
+    SAPIEN's image cache is cleared: a randomized scene's textures are never reused, so caching them
+    would grow the disk cache and the renderer's memory with every scene (an 11 GB process after 3,400
+    train-dr tuples). The textures stay loaded in the scene's materials."""
+    global _EPHEMERAL_DIR
+    if not enabled:
+        yield
+        return
+    _EPHEMERAL_DIR = Path(tempfile.mkdtemp(prefix="scod-textures-"))
+    try:
+        yield
+    finally:
+        shutil.rmtree(_EPHEMERAL_DIR, ignore_errors=True)
+        _EPHEMERAL_DIR = None
+        sapien.render.clear_cache(models=False, images=True, shaders=False)
 
 
 def make_texture(pattern: str, colors, nx: int, ny: int, px: int = 32) -> Path:

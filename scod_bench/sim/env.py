@@ -19,8 +19,9 @@ from mani_skill.utils.structs.types import SimConfig
 
 from scod_bench.catalogue import load_catalogue
 
-from .assets import build_home, build_lighting
+from .assets import build_home, build_lighting, ephemeral_textures
 from .layout import HomeLayout, SceneConfig, build_layout
+from .randomize import RANDOMIZED
 
 ENV_ID = "SCODHome-v1"
 AGENT_UID = "fetch_scod"
@@ -100,7 +101,8 @@ class SCODHomeEnv(BaseEnv):
         session never reads (~60 ms per rebuild on the CPU); it is skipped here."""
         self._skip_obs = True
         try:
-            self.reset(options={"reconfigure": True, "layout": layout})
+            with ephemeral_textures(enabled=layout.palette == RANDOMIZED):
+                self.reset(options={"reconfigure": True, "layout": layout})
         finally:
             self._skip_obs = False
 

@@ -29,6 +29,8 @@ from scod_bench.core.errors import ConfigError
 
 from .layout import RGB, HomeLayout, Lighting, _floor_spot_free, sample_object
 
+RANDOMIZED = "randomized"
+"""The ``palette`` of a randomized layout."""
 PATTERNS = ("plain", "checker", "stripes", "planks", "noise", "gradient")
 
 
@@ -167,7 +169,7 @@ def randomize_layout(layout: HomeLayout, rz: Randomization, rng: np.random.Gener
                 _u(rng, (-rz.head_tilt_rad, rz.head_tilt_rad)))
     out = replace(layout, walls=walls, furniture=furniture, objects=tuple(objects), floor_color=floor_color,
                   floor_pattern=floor_pattern, floor_tile_m=floor_tile, lighting=_lighting(rng, rz, layout),
-                  palette="randomized")
+                  palette=RANDOMIZED)
     return out, look
 
 
