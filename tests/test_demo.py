@@ -32,20 +32,21 @@ def demo_run(tmp_path_factory):
 def test_demo_writes_splits_predictions_reports_leaderboard_figure_map_and_table(demo_run):
     out, summary = demo_run
     assert json.loads((out / "data/v1/6/test-id/manifest.json").read_text())["size"] == 6
-    for model in ("naive", "aligned-subtraction", "flownet-s-small", "raft-small"):
+    for model in ("naive", "aligned-subtraction", "diff-unet-small", "flownet-s-small", "raft-small"):
         assert (out / "predictions" / model / "test-id.jsonl").read_text().count("\n") == 6
         report = json.loads((out / "reports" / model / "test-id.json").read_text())
         assert report["dataset"]["split"] == "test-id" and report["predictions"]["swapped"]
         assert f"| {model} | test-id | 6 |" in summary["table"]
     board = load(out / "leaderboard/leaderboard.json")
-    assert sum(e["kind"] == "evaluated" for e in board["entries"]) == 4
+    assert sum(e["kind"] == "evaluated" for e in board["entries"]) == 5
     assert "RAFT-mask small (demo)" in (out / "leaderboard/README.md").read_text()
     assert (out / "leaderboard/index.html").read_text().startswith("<!DOCTYPE html>")
     assert (out / "figures/test-id--raft-small.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     maps = sorted(p.parent.name for p in (out / "map").glob("*/*/map.png"))
-    assert maps == ["aligned-subtraction", "flownet-s-small", "naive", "oracle", "raft-small"]
+    assert maps == ["aligned-subtraction", "diff-unet-small", "flownet-s-small", "naive", "oracle", "raft-small"]
     assert (out / "results.md").read_text() == summary["table"]
-    assert set(summary["map"]) == {"oracle", "naive", "aligned-subtraction", "flownet-s-small", "raft-small"}
+    assert set(summary["map"]) == {"oracle", "naive", "aligned-subtraction", "diff-unet-small", "flownet-s-small",
+                                   "raft-small"}
 
 
 def test_demo_rerun_reuses_every_verified_step_and_submits_nothing_new(demo_run):
@@ -56,7 +57,7 @@ def test_demo_rerun_reuses_every_verified_step_and_submits_nothing_new(demo_run)
     assert all(s["reused"] for s in again["steps"] if s["step"] != "evaluate"), again["steps"]
     assert pred.stat().st_mtime_ns == stamp
     board = load(out / "leaderboard/leaderboard.json")
-    assert sum(e["kind"] == "evaluated" for e in board["entries"]) == 4
+    assert sum(e["kind"] == "evaluated" for e in board["entries"]) == 5
 
 
 def test_demo_regenerates_a_corrupted_shard_and_redoes_what_depends_on_it(demo_run, tmp_path):

@@ -59,6 +59,8 @@ BASELINES = (
     Baseline("aligned-subtraction", "aligned-subtraction.pt", "aligned subtraction (demo)",
              "phase-correlation alignment + residual difference + hysteresis + connected components (OpenCV); "
              "thresholds fitted on v1 mini val (baselines/checkpoints)"),
+    Baseline("diff-unet-small", "diff-unet-small.pt", "diff-unet small (demo)",
+             "difference-aware U-Net, width 16, shipped CPU checkpoint (baselines/checkpoints; baselines/README.md)"),
     Baseline("flownet-s-small", "flownet-s-small.pt", "FlowNet-S-mask small (demo)",
              "width 0.25, shipped CPU checkpoint (baselines/checkpoints; recipe in baselines/README.md)"),
     Baseline("raft-small", "raft-small.pt", "RAFT-mask small (demo)",
