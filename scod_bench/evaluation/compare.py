@@ -24,7 +24,16 @@ import numpy as np
 
 from scod_bench.core.tuples import OUTCOMES
 
-from .evaluate import FACTORS, SIZE_BINS, EvalConfig, EvaluationError, _size_bin, load_ground_truth, score_predictions
+from .evaluate import (
+    FACTORS,
+    SIZE_BINS,
+    EvalConfig,
+    EvaluationError,
+    _headline,
+    _size_bin,
+    load_ground_truth,
+    score_predictions,
+)
 from .metrics import DIFFERENT, IDENTICAL, MOVED, BootstrapConfig, StratifiedBootstrap
 
 PROTOCOL = "scod-compare-1"
@@ -149,18 +158,14 @@ def compare_methods(paths: list[str | Path], data: str | Path, names: list[str] 
 
 
 def _balanced(truth: np.ndarray, correct: np.ndarray) -> float:
+    """Mean per-class recall of 0/1 ``correct`` (the evaluator's balanced accuracy, from correctness alone)."""
     return float(np.mean([correct[truth == c].mean() for c in range(len(OUTCOMES)) if np.any(truth == c)]))
 
 
 def _levels(truth: np.ndarray, m: Method) -> dict[str, float | None]:
-    correct = (m.pred == truth).astype(float)
-    out: dict[str, float | None] = {}
-    for name, cls in _DEFINED_ON.items():
-        sel = truth == cls
-        vals = m.pair_iou if name == "movable_iou" else correct
-        out[name] = float(vals[sel].mean()) if sel.any() else None
-    out["balanced_accuracy"] = _balanced(truth, correct)
-    return out
+    """Each method's own headline values, as the evaluator reports them."""
+    headline = _headline(truth, m.pred, m.pair_iou, None)
+    return {name: headline[name]["value"] for name in METRICS}
 
 
 def _by_factor(gt, boot, truth, a: Method, b: Method) -> dict[str, Any]:

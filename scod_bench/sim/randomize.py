@@ -27,7 +27,7 @@ import numpy as np
 from scod_bench.catalogue import Catalogue, load_catalogue
 from scod_bench.core.errors import ConfigError
 
-from .layout import RGB, HomeLayout, Lighting, _floor_spot_free, sample_object
+from .layout import RGB, HomeLayout, Lighting, _floor_spot_free, _u, sample_object
 
 RANDOMIZED = "randomized"
 """The ``palette`` of a randomized layout."""
@@ -104,10 +104,6 @@ class Look:
     fov_deg: float
     head_pan: float
     head_tilt_offset: float
-
-
-def _u(rng: np.random.Generator, r) -> float:
-    return float(rng.uniform(r[0], r[1]))
 
 
 def _hsv(rng: np.random.Generator, rz: Randomization) -> RGB:
