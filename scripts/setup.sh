@@ -23,9 +23,10 @@ mesa_version() {
 version_ge() { [ "$(printf '%s\n%s\n' "$2" "$1" | sort -V | head -n1)" = "$2" ]; }
 
 apt_source_files() {
-  # The machine's configured apt source files (one-line .list and deb822 .sources), not disabled copies.
-  local f
-  for f in /etc/apt/sources.list.d/*.list /etc/apt/sources.list.d/*.sources; do
+  # The machine's configured apt source files that exist (sources.list, one-line .list and deb822 .sources
+  # under sources.list.d), not disabled copies. APT_ETC overrides /etc/apt (tests).
+  local f etc="${APT_ETC:-/etc/apt}"
+  for f in "$etc/sources.list" "$etc"/sources.list.d/*.list "$etc"/sources.list.d/*.sources; do
     [ -f "$f" ] && printf '%s\n' "$f"
   done
   return 0
@@ -95,9 +96,10 @@ install_vulkan() {
   case "${VERSION_CODENAME:-}" in
     bookworm)
       local list=/etc/apt/sources.list.d/scod-bench-bookworm-backports.list line
-      if ! grep -qs "bookworm-backports" /etc/apt/sources.list $(apt_source_files); then
+      # shellcheck disable=SC2046
+      if ! grep -qs "bookworm-backports" $(apt_source_files); then
         # shellcheck disable=SC2046
-        line="$(backports_line bookworm /etc/apt/sources.list $(apt_source_files))" \
+        line="$(backports_line bookworm $(apt_source_files))" \
           || die "no 'deb ... bookworm' entry in the apt sources to derive bookworm-backports from; add bookworm-backports yourself (or install mesa-vulkan-drivers >= $MESA_MIN), then re-run"
         say "adding bookworm-backports source ($list): $line"
         echo "$line" > "$list.tmp"

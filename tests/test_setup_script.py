@@ -94,3 +94,15 @@ def test_the_generation_constraints_pin_every_package_the_rows_record():
     for key, dist in recorded.items():
         if versions.get(key) is not None:  # the installed versions are the pinned ones (set-up's environment)
             assert versions[key] == pins[dist], (key, versions[key], pins[dist])
+
+
+def test_source_files_are_those_that_exist_without_a_sources_list(tmp_path):
+    """A deb822-only machine (no /etc/apt/sources.list) still yields a backports line."""
+    (tmp_path / "sources.list.d").mkdir()
+    (tmp_path / "sources.list.d" / "debian.sources").write_text(DEB822)
+    (tmp_path / "sources.list.d" / "old.list.disabled").write_text(ONE_LINE)
+    cmd = f'source "{SETUP}"; APT_ETC="{tmp_path}"; backports_line bookworm $(apt_source_files)'
+    r = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == ("deb [signed-by=/etc/apt/keyrings/local-mirror.gpg] https://mirror.example.net/debian "
+                        "bookworm-backports main\n")
