@@ -95,7 +95,7 @@ def test_offline_hub_source_suggests_generate(tmp_path):
                         str(tmp_path / "x"), "--quiet"], capture_output=True, text=True, timeout=300,
                        env={**__import__("os").environ, "HF_HUB_OFFLINE": "1"})
     assert r.returncode == 2
-    assert "scod-bench generate --split test-id" in r.stderr
+    assert "--source generate" in r.stderr
 
 
 def test_published_directory_is_a_download_mirror(generated_split, tmp_path):

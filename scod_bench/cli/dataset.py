@@ -25,8 +25,12 @@ def cmd_generate(args) -> int:
     spec = load_spec(args.split, args.version)
     n = spec.size(args.size)
     size_name = args.size if not str(args.size).isdigit() else "custom"
-    req = GenerateRequest(spec, size_name, n, args.out, workers=args.workers, shard=_parse_shard(args.shard),
-                          shard_size=args.shard_size, record_mcap=args.record_mcap)
+    if args.address is not None and args.engine != "ray":
+        raise ScodError("--address needs --engine ray")
+    workers = args.workers if args.workers is not None else (0 if args.engine == "ray" else 1)
+    req = GenerateRequest(spec, size_name, n, args.out, workers=workers, shard=_parse_shard(args.shard),
+                          shard_size=args.shard_size, record_mcap=args.record_mcap, engine=args.engine,
+                          address=args.address)
     result = generate_split(req, progress=not args.quiet)
     for path in result["repaired"]:
         print(f"{path}: did not match manifest.json; generated it again")
@@ -38,12 +42,61 @@ def cmd_generate(args) -> int:
     return 0
 
 
+def _print_verdict(report) -> None:
+    for line in report.lines():
+        print(line)
+
+
 def cmd_download(args) -> int:
     from scod_bench.data.download import DownloadRequest, download_split
 
+    if args.source == "generate":
+        return _download_by_generating(args)
     req = DownloadRequest(args.split, args.version, args.size, args.out, args.source, args.endpoint)
     res = download_split(req, progress=not args.quiet)
     print(f"{res['out']}: {res['files']} file(s) verified against manifest.json ({res['reused']} already present)")
+    return 0
+
+
+def _download_by_generating(args) -> int:
+    """``download --source generate``: make the split here, then verify it against the pinned release."""
+    from scod_bench.data.release import load_release, release_entry
+    from scod_bench.data.verify import verify_split
+    from scod_bench.generation.generate import GenerateRequest, generate_split
+    from scod_bench.generation.splits import load_spec
+
+    release_entry(load_release(args.version.split("+")[0]), args.split, args.size)  # fail before generating
+    spec = load_spec(args.split, args.version)
+    workers = args.workers if args.workers is not None else (0 if args.engine == "ray" else 1)
+    req = GenerateRequest(spec, args.size, spec.size(args.size), args.out, workers=workers, engine=args.engine,
+                          address=args.address)
+    result = generate_split(req, progress=not args.quiet)
+    if not result["complete"]:
+        raise ScodError(f"{args.out}: generation left shards missing ({', '.join(result['missing'])})")
+    report = verify_split(args.out)
+    print(f"{args.out}: {req.n_tuples} tuples of {spec.dataset_id} generated here")
+    _print_verdict(report)
+    return report.exit_code
+
+
+def cmd_verify(args) -> int:
+    import json
+
+    from scod_bench.core.atomic import write_atomic
+    from scod_bench.data.verify import verify_split
+
+    report = verify_split(args.split_dir, args.release, args.reference)
+    _print_verdict(report)
+    if args.json is not None:
+        write_atomic(args.json, json.dumps(report.to_json(), indent=1) + "\n")
+    return report.exit_code
+
+
+def cmd_pin(args) -> int:
+    from scod_bench.data.release import pin_splits
+
+    path = pin_splits(args.split_dirs, args.release)
+    print(f"{path}: pinned {len(args.split_dirs)} split(s)")
     return 0
 
 
@@ -70,7 +123,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "(variants in splits/<version>/variants/; default: v1)")
     gen.add_argument("--size", default="mini", help="mini, full or a number of tuples (default: mini)")
     gen.add_argument("--out", type=Path, required=True, help="split directory (created; resumed if present)")
-    gen.add_argument("--workers", type=int, default=1, help="worker processes, one simulator each (default: 1)")
+    gen.add_argument("--workers", type=int, default=None,
+                     help="tuples made at once, one simulator each (default: 1 with --engine local; every CPU "
+                          "of the Ray cluster with --engine ray)")
+    gen.add_argument("--engine", choices=["local", "ray"], default="local",
+                     help="local: worker processes on this machine; ray: Ray tasks on a cluster (pip install "
+                          "'scod-bench[cluster]'); the bytes are the same (default: local)")
+    gen.add_argument("--address", default=None,
+                     help="--engine ray: address of an existing cluster, e.g. 10.0.0.5:6379 or auto "
+                          "(default: start a local Ray instance)")
     gen.add_argument("--shard", default="0/1", help="I/N: make only shards j with j %% N == I (default: 0/1)")
     gen.add_argument("--shard-size", type=int, default=None, help="rows per Parquet shard (default: the spec's)")
     gen.add_argument("--record-mcap", action="store_true",
@@ -86,10 +147,37 @@ def register(sub: argparse._SubParsersAction) -> None:
     dl.add_argument("--size", default="mini", choices=["mini", "full"], help="default: mini")
     dl.add_argument("--out", type=Path, required=True, help="split directory to fill")
     dl.add_argument("--source", default="hf://scod-bench/scod-bench",
-                    help="hf://OWNER/NAME (default hf://scod-bench/scod-bench), http(s)://mirror or a directory")
+                    help="hf://OWNER/NAME (default hf://scod-bench/scod-bench), http(s)://mirror, a directory, or "
+                         "'generate': make the split on this machine and verify it against the pinned release")
+    dl.add_argument("--engine", choices=["local", "ray"], default="local", help="--source generate: as generate's")
+    dl.add_argument("--workers", type=int, default=None, help="--source generate: as generate's")
+    dl.add_argument("--address", default=None, help="--source generate --engine ray: as generate's")
     dl.add_argument("--endpoint", default=None, help="Hugging Face Hub endpoint (default: $HF_ENDPOINT or the Hub)")
     dl.add_argument("--quiet", action="store_true", help="no progress bar")
     dl.set_defaults(func=cmd_download)
+
+    vf = sub.add_parser("verify", help="compare a split directory with the pinned release (exit 0 only if identical)",
+                        description="Compare SPLIT_DIR with splits/<version>/release.json: every shard "
+                                    "byte-identical -> 'matches'. Otherwise the differing shards are decoded and "
+                                    "their rows compared: ids, labels, masks and the experiment (must never "
+                                    "differ; exit 1), pixels and pixel-count diagnostics (a different renderer; "
+                                    "exit 3), or container bytes only (exit 3); the software and renderer "
+                                    "recorded on each side are listed.")
+    vf.add_argument("split_dir", type=Path, help="a complete split directory (manifest.json, data/)")
+    vf.add_argument("--release", type=Path, default=None,
+                    help="release pin to compare with (default: the version's splits/<version>/release.json)")
+    vf.add_argument("--reference", type=Path, default=None,
+                    help="a copy of the release's split: measure the pixel differences row by row")
+    vf.add_argument("--json", type=Path, default=None, help="also write the full report as JSON")
+    vf.set_defaults(func=cmd_verify)
+
+    pn = sub.add_parser("pin", help="pin generated split directories into the release file (maintainers)",
+                        description="Add or replace, in splits/<version>/release.json, the entries of complete "
+                                    "split directories: each shard's path, bytes, sha256, rows and per-row "
+                                    "digests, the outcome counts and the software that generated them.")
+    pn.add_argument("split_dirs", type=Path, nargs="+", help="complete split directories of one version")
+    pn.add_argument("--release", type=Path, default=None, help="release file (default: the version's own)")
+    pn.set_defaults(func=cmd_pin)
 
     pb = sub.add_parser("publish", help="publish a generated split to a mirror directory or the Hugging Face Hub",
                         description="Verify SPLIT_DIR against its manifest, then copy it to "

@@ -109,8 +109,8 @@ def _hub_snapshot(req: DownloadRequest, repo_id: str) -> Path:
         shutil.rmtree(tmp, ignore_errors=True)
         raise DownloadError(
             f"cannot fetch {repo_id}@{req.version} from the Hugging Face Hub ({type(exc).__name__}); "
-            f"offline? rebuild it instead: scod-bench generate --split {req.split} --version {req.version} "
-            f"--size {req.size} --out {req.out}") from exc
+            f"offline? make it here and verify it against the release: scod-bench download --split {req.split} "
+            f"--version {req.version} --size {req.size} --out {req.out} --source generate") from exc
     return tmp
 
 

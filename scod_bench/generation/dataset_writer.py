@@ -124,15 +124,17 @@ def outcome_counts(paths: list[Path]) -> dict[str, int]:
 
 
 def write_manifest(out: Path, spec, size_name: str, n_tuples: int, files: list[Path], counts: dict[str, int],
-                   renderer: dict[str, Any], software: dict[str, Any]) -> Path:
-    """``manifest.json`` for a complete split directory."""
+                   renderer: dict[str, Any], software: dict[str, Any],
+                   engine: dict[str, Any] | None = None) -> Path:
+    """``manifest.json`` for a complete split directory; ``engine`` records what generated it
+    (``{"name": "local" | "ray", "workers": N}``), informational like ``created``."""
     entries = [{"path": str(p.relative_to(out)), "bytes": p.stat().st_size, "sha256": sha256_of(p),
                 "num_rows": parquet_rows(p)} for p in files]
     manifest = {
         "dataset": "scod-bench", "version": spec.data_version, "split": spec.name, "kind": spec.kind,
         "size": n_tuples, "size_name": size_name, "files": entries, "outcome_counts": counts,
         "generator_version": spec.generator_version, "software": software, "renderer": renderer,
-        "source": "generated", "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
+        "source": "generated", "engine": engine or {"name": "local"}, "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
     }
     path = out / "manifest.json"
     write_atomic(path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")

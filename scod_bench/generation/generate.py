@@ -34,10 +34,12 @@ class GenerateRequest:
     size_name: str
     n_tuples: int
     out: Path
-    workers: int = 1
+    workers: int = 1  # processes (local) or tuples at once (ray; 0: every CPU of the cluster)
     shard: tuple[int, int] = (0, 1)  # (I, N): this run makes shards j with j % N == I
     shard_size: int | None = None  # overrides the spec (changes the file layout)
     record_mcap: bool = False  # write DIR/mcap/<index>.mcap per SC-experiment
+    engine: str = "local"  # local (a process pool on this machine) | ray (ray_engine.RayEngine)
+    address: str | None = None  # --engine ray: an existing cluster's address (None: a local Ray instance)
 
     @property
     def rows_per_shard(self) -> int:
@@ -248,7 +250,7 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     i, n = req.shard
     if not (0 <= i < n):
         raise ScodError(f"--shard {i}/{n}: need 0 <= I < N")
-    if req.workers < 1:
+    if req.workers < (0 if req.engine == "ray" else 1):  # ray: 0 = every CPU of the cluster
         raise ScodError("--workers must be >= 1")
     _check_layout(req)
     previous = previous_manifest(req)
@@ -260,18 +262,9 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     cached = {k for j in todo for k in _shard_range(req, j) if cache.has(k)}
     indices = [k for j in todo for k in _shard_range(req, j) if k not in cached]
     mcap_dir = req.out / "mcap" if req.record_mcap else None
+    rows_iter, close = _row_source(req, indices, mcap_dir)
     bar = tqdm(total=len(indices) + len(cached), initial=len(cached), unit="tuple", desc=req.spec.dataset_id,
                disable=not progress, file=sys.stderr)
-    pool = None
-    randomized = req.spec.randomization is not None
-    if (req.workers > 1 or randomized) and len(indices) > 1:
-        # A randomized scene leaves ~3 MB behind in SAPIEN/ManiSkill per rebuild (measured on train-dr: 1.24 GB
-        # resident after 12 tuples, 1.97 GB after 250), so its workers are replaced every RECYCLE_TUPLES tuples.
-        pool = mp.get_context("spawn").Pool(min(req.workers, len(indices)),
-                                            maxtasksperchild=RECYCLE_TUPLES if randomized else None)
-        rows_iter = pool.imap(_make_row_task, [(req.spec, k, mcap_dir) for k in indices])
-    else:
-        rows_iter = (make_row(req.spec, k, mcap_dir) for k in indices)
     try:
         for j in todo:
             rows = []
@@ -286,12 +279,31 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
             write_shard(rows, req.out / "data" / shard_name(req.spec.name, j, req.n_shards))
             cache.drop(_shard_range(req, j))
     finally:
-        if pool is not None:
-            pool.terminate()
+        close()
         bar.close()
     untouched = previous is not None and not (repaired or indices or cached)  # every shard re-hashed above
     return dict(finalize(req, previous, verified=untouched), generated=len(indices), reused_rows=len(cached),
                 repaired=[str(p) for p in repaired])
+
+
+def _row_source(req: GenerateRequest, indices: list[int], mcap_dir: Path | None):
+    """(rows of ``indices`` in order, a function that stops their workers) for the request's engine."""
+    if not indices:
+        return iter(()), lambda: None
+    randomized = req.spec.randomization is not None
+    # A randomized scene leaves ~3 MB behind in SAPIEN/ManiSkill per rebuild (measured on train-dr: 1.24 GB
+    # resident after 12 tuples, 1.97 GB after 250), so its workers are replaced every RECYCLE_TUPLES tuples.
+    recycle = RECYCLE_TUPLES if randomized else None
+    if req.engine == "ray":
+        from .ray_engine import RayEngine, ray_rows
+
+        return ray_rows(req.spec, indices, RayEngine(req.address, req.workers or None), mcap_dir, recycle)
+    if req.engine != "local":
+        raise ScodError(f"unknown engine '{req.engine}': use local or ray")
+    if (req.workers > 1 or randomized) and len(indices) > 1:
+        pool = mp.get_context("spawn").Pool(min(req.workers, len(indices)), maxtasksperchild=recycle)
+        return pool.imap(_make_row_task, [(req.spec, k, mcap_dir) for k in indices]), pool.terminate
+    return (make_row(req.spec, k, mcap_dir) for k in indices), lambda: None
 
 
 def finalize(req: GenerateRequest, previous: dict | None = None, verified: bool = False) -> dict:
@@ -316,7 +328,8 @@ def finalize(req: GenerateRequest, previous: dict | None = None, verified: bool 
 
     renderer = {"device": info.get("renderer"), "mesa": mesa_version()}
     counts = outcome_counts(files)
-    write_manifest(req.out, req.spec, req.size_name, req.n_tuples, files, counts, renderer, info.get("software", {}))
+    write_manifest(req.out, req.spec, req.size_name, req.n_tuples, files, counts, renderer, info.get("software", {}),
+                   engine={"name": req.engine, "workers": req.workers})
     write_card(req.out, req.spec, req.n_tuples, counts)
     return {"complete": True, "files": [str(p) for p in files], "manifest_kept": False}
 

@@ -15,7 +15,6 @@ ids, manifest and card carry the variant's version label (``v1+res256``).
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
@@ -23,22 +22,13 @@ from pathlib import Path
 from scod_bench.catalogue import load_catalogue
 from scod_bench.core.errors import ConfigError
 from scod_bench.core.seeding import derive_seed, rng_for
+from scod_bench.core.spec_paths import RELEASE_FILE, splits_dir  # noqa: F401  (splits_dir: re-exported)
 from scod_bench.core.tuples import OUTCOMES
 from scod_bench.sim.randomize import Randomization
 
 KINDS = ("procedural", "sc-experiment")
 VARIANT_SEP = "+"
 VARIANT_FIELDS = ("resolution",)  # what a variant may override
-
-
-def splits_dir() -> Path:
-    """Where split specs live: ``$SCOD_SPLITS_DIR``, else the repository's ``splits/`` (source checkout or
-    editable install), else the copy shipped in the wheel (``scod_bench/generation/split_specs``)."""
-    env = os.environ.get("SCOD_SPLITS_DIR")
-    if env:
-        return Path(env)
-    repo = Path(__file__).resolve().parents[2] / "splits"
-    return repo if repo.is_dir() else Path(__file__).resolve().parent / "split_specs"
 
 
 @dataclass(frozen=True)
@@ -97,7 +87,7 @@ def parse_version(version: str) -> tuple[str, str | None]:
 
 def list_splits(version: str = "v1") -> list[str]:
     d = splits_dir() / parse_version(version)[0]
-    return sorted(p.stem for p in d.glob("*.json")) if d.is_dir() else []
+    return sorted(p.stem for p in d.glob("*.json") if p.name != RELEASE_FILE) if d.is_dir() else []
 
 
 def list_variants(version: str = "v1") -> list[str]:
@@ -123,7 +113,7 @@ def load_spec(name: str, version: str = "v1") -> SplitSpec:
     """Load and validate ``splits/<version>/<name>.json`` (``version`` may name a variant: ``v1+res256``)."""
     base, variant = parse_version(version)
     path = splits_dir() / base / f"{name}.json"
-    if not path.exists():
+    if not path.exists() or path.name == RELEASE_FILE:
         known = ", ".join(list_splits(base)) or "none"
         raise ConfigError(f"unknown split '{name}' in version '{base}' (known: {known})")
     d = json.loads(path.read_text())

@@ -1,0 +1,171 @@
+"""The pinned release of a dataset version (``splits/<version>/release.json``) and row digests.
+
+File format (JSON)::
+
+    {"version": "v1", "splits": {SPLIT: {SIZE_NAME: {
+        "size": N, "outcome_counts": {...}, "software": {...}, "renderer": {...},
+        "files": [{"path": "data/<shard>.parquet", "bytes": B, "sha256": HEX, "num_rows": R,
+                   "rows": ["<id> <labels> <experiment> <pixels> <diagnostics>", ...]}]}}}}
+
+``rows`` holds one line per shard row: its id and a 16-hex digest (first 64 bits of sha256) of
+each content group (``DIGEST_GROUPS``, in that order), so that a split whose container bytes differ can still be compared with the
+release row by row: which rows have other labels (never allowed), other pixels (a different
+renderer), or only other container bytes (another Parquet writer or software record).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scod_bench.core.atomic import write_atomic
+from scod_bench.core.errors import ScodError
+from scod_bench.core.png import decode_mask, decode_rgb
+from scod_bench.core.spec_paths import release_path
+
+DIGEST_GROUPS: dict[str, tuple[str, ...]] = {
+    "labels": ("outcome", "ambiguous", "mask1", "mask2"),
+    "experiment": ("kind", "scene_family", "scene_seed", "palette", "object_set", "object_ids", "fov_deg",
+                   "resolution", "seed", "attempt", "dofs", "actions", "permutation", "start_pose",
+                   "generator_version"),
+    "pixels": ("obs1", "obs2"),
+    "diagnostics": ("diagnostics",),
+}
+"""Row columns hashed together. ``labels`` and ``experiment`` must never differ from the release;
+``pixels`` and ``diagnostics`` (pixel counts) follow the renderer. ``software`` is reported, not hashed."""
+
+MUST_MATCH = ("id", "labels", "experiment")
+"""Digest groups whose difference means the split is not the release's tuples."""
+
+
+def _digest(parts: list[bytes]) -> str:
+    h = hashlib.sha256()
+    for p in parts:
+        h.update(len(p).to_bytes(8, "little"))
+        h.update(p)
+    return h.hexdigest()[:16]
+
+
+def _value_bytes(column: str, value: Any) -> bytes:
+    """Canonical bytes of one cell: decoded pixels for images (shape + uint8/bool data), JSON otherwise."""
+    if column in ("obs1", "obs2"):
+        a = decode_rgb(value["bytes"])
+        return np.asarray(a.shape, np.int64).tobytes() + np.ascontiguousarray(a, np.uint8).tobytes()
+    if column in ("mask1", "mask2"):
+        m = decode_mask(value["bytes"])
+        return np.asarray(m.shape, np.int64).tobytes() + np.packbits(m).tobytes()
+    return json.dumps(value, sort_keys=True, separators=(",", ":")).encode()
+
+
+def row_digests(row: dict[str, Any]) -> dict[str, str]:
+    """``{"id": ROW_ID, GROUP: 16-hex digest for each of DIGEST_GROUPS}`` of one Parquet row."""
+    out = {"id": row["id"]}
+    for group, cols in DIGEST_GROUPS.items():
+        out[group] = _digest([_value_bytes(c, row[c]) for c in cols])
+    return out
+
+
+def pack_rows(digests: dict[str, list[str]]) -> list[str]:
+    """Column-wise digests -> the release file's one line per row."""
+    keys = ("id", *DIGEST_GROUPS)
+    return [" ".join(vals) for vals in zip(*(digests[k] for k in keys))]
+
+
+def unpack_rows(lines: list[str]) -> dict[str, list[str]]:
+    """The release file's row lines -> column-wise digests ``{"id": [...], "labels": [...], ...}``."""
+    keys = ("id", *DIGEST_GROUPS)
+    cols = list(zip(*(ln.split(" ") for ln in lines))) if lines else [()] * len(keys)
+    return {k: list(c) for k, c in zip(keys, cols)}
+
+
+def shard_digests(path: Path) -> dict[str, list[str]]:
+    """Column-wise digests of every row of one shard: ``{"id": [...], "labels": [...], ...}``.
+
+    Raises ScodError if the file cannot be read as this dataset's Parquet shard."""
+    import pyarrow.parquet as pq
+
+    cols = ["id", *(c for cs in DIGEST_GROUPS.values() for c in cs)]
+    try:
+        rows = pq.read_table(str(path), columns=cols).to_pylist()
+        digests = [row_digests(r) for r in rows]
+    except Exception as e:  # noqa: BLE001 - any decoding failure means the shard is unreadable
+        raise ScodError(f"{path}: not a readable scod-bench shard ({type(e).__name__}: {e})") from None
+    return {k: [d[k] for d in digests] for k in ("id", *DIGEST_GROUPS)}
+
+
+def shard_software(path: Path) -> dict[str, Any] | None:
+    """The ``software`` record of a shard's first row (package versions and renderer), None if unreadable."""
+    import pyarrow.parquet as pq
+
+    try:
+        return json.loads(pq.read_table(str(path), columns=["software"]).column("software")[0].as_py())
+    except Exception:  # noqa: BLE001
+        return None
+
+
+def pin_split(split_dir: Path) -> tuple[str, str, str, dict[str, Any]]:
+    """(version, split, size name, release entry) of a complete, self-consistent split directory."""
+    from .manifest import safe_member, verify_file
+
+    split_dir = Path(split_dir)
+    try:
+        m = json.loads((split_dir / "manifest.json").read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ScodError(f"{split_dir}: no readable manifest.json ({e}); generate the split first") from None
+    files = []
+    for e in m["files"]:
+        p = safe_member(split_dir, e["path"])
+        problem = verify_file(p, e)
+        if problem:
+            raise ScodError(f"{p}: {problem}; regenerate it before pinning")
+        files.append(dict(e, rows=pack_rows(shard_digests(p))))
+    entry = {"size": m["size"], "outcome_counts": m["outcome_counts"], "software": m.get("software", {}),
+             "renderer": m.get("renderer", {}), "files": files}
+    return m["version"], m["split"], m["size_name"], entry
+
+
+def load_release(version: str = "v1", path: Path | None = None) -> dict[str, Any]:
+    """The release pin of ``version`` (``{"version": ..., "splits": {}}`` if none has been written)."""
+    p = Path(path) if path is not None else release_path(version)
+    if not p.is_file():
+        return {"version": version, "splits": {}}
+    try:
+        rel = json.loads(p.read_text())
+    except json.JSONDecodeError as e:
+        raise ScodError(f"{p}: not valid JSON ({e})") from None
+    if rel.get("version") != version:
+        raise ScodError(f"{p} pins version {rel.get('version')!r}, not {version!r}")
+    return rel
+
+
+def release_entry(release: dict[str, Any], split: str, size_name: str) -> dict[str, Any]:
+    """The pinned entry of (split, size), or a ScodError naming what is pinned."""
+    try:
+        return release["splits"][split][size_name]
+    except KeyError:
+        pinned = ", ".join(f"{s}/{z}" for s, d in sorted(release["splits"].items()) for z in sorted(d)) or "none"
+        raise ScodError(f"the {release['version']} release pins no {size_name} {split} split (pinned: {pinned})") \
+            from None
+
+
+def pin_splits(split_dirs: list[Path], path: Path | None = None) -> Path:
+    """Add (or replace) the entries of ``split_dirs`` in the release pin; written atomically."""
+    pins = [pin_split(d) for d in split_dirs]
+    versions = {v for v, *_ in pins}
+    if len(versions) != 1:
+        raise ScodError(f"the directories hold several versions ({', '.join(sorted(versions))}); pin one at a time")
+    version = versions.pop()
+    if "+" in version:
+        raise ScodError(f"{version} is a variant of a version; the release pins base versions only")
+    p = Path(path) if path is not None else release_path(version)
+    rel = load_release(version, p)
+    for _, split, size_name, entry in pins:
+        rel["splits"].setdefault(split, {})[size_name] = entry
+    rel["splits"] = {s: dict(sorted(d.items())) for s, d in sorted(rel["splits"].items())}
+    write_atomic(p, json.dumps(rel, indent=1, sort_keys=True) + "\n")
+    return p
+

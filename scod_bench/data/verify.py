@@ -1,0 +1,195 @@
+"""``scod-bench verify``: is a split directory the pinned release, byte for byte, and if not, how not.
+
+Shards whose bytes match the release are identical. Every other shard is decoded and its rows'
+digests (``release.DIGEST_GROUPS``) are compared with the pinned ones, so the report separates
+what must never differ (ids, labels and masks, the experiment: seeds, actions, poses) from what a
+renderer changes (pixels, pixel-count diagnostics) and from container bytes alone (another
+Parquet writer or software record). With a reference copy of the split (``reference``), the
+rows whose pixels differ are compared pixel by pixel.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scod_bench.core.errors import ScodError
+
+from .manifest import safe_member, sha256_of
+from .release import DIGEST_GROUPS, MUST_MATCH, load_release, release_entry, shard_digests, shard_software, unpack_rows
+
+EXIT = {"match": 0, "labels": 1, "pixels": 3, "content": 3}
+"""Exit status per verdict: 0 byte-identical; 1 not the release's tuples (ids, labels, masks or the
+experiment differ, or shards are missing or unreadable); 3 the same tuples and labels, other pixels
+or other container bytes."""
+
+
+@dataclass
+class ShardCheck:
+    """One pinned shard compared: ``status`` identical | differs | missing | unreadable."""
+
+    path: str
+    status: str
+    bytes: int | None = None
+    expected_bytes: int | None = None
+    differing: dict[str, list[str]] = field(default_factory=dict)  # digest group -> ids of differing rows
+    error: str | None = None
+
+
+@dataclass
+class VerifyReport:
+    """The comparison of one split directory with the release entry of its (split, size)."""
+
+    version: str
+    split: str
+    size_name: str
+    verdict: str  # match | content | pixels | labels
+    shards: list[ShardCheck]
+    here: dict[str, Any]  # software + renderer recorded by the split's rows
+    release: dict[str, Any]  # software + renderer the release was generated with
+    pixel_diff: dict[str, Any] | None = None  # with a reference: rows, differing pixels, max and mean |diff|
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT[self.verdict]
+
+    def rows_differing(self, group: str) -> list[str]:
+        return [i for s in self.shards for i in s.differing.get(group, [])]
+
+    def lines(self) -> list[str]:
+        """A readable report: the verdict first, then what differs and the software on each side."""
+        n = len(self.shards)
+        name = f"{self.version} {self.size_name} {self.split}"
+        same = sum(s.status == "identical" for s in self.shards)
+        if self.verdict == "match":
+            return [f"matches {self.version} release: {name}, {n} shard(s) byte-identical"]
+        head = {"labels": f"NOT the {self.version} release: {name} holds other tuples or labels",
+                "pixels": f"same tuples and labels as the {self.version} release, other pixels: {name}",
+                "content": f"same tuples, labels and pixels as the {self.version} release, other container "
+                           f"bytes: {name}"}[self.verdict]
+        out = [head, f"  shards byte-identical: {same} of {n}"]
+        for s in self.shards:
+            if s.status in ("missing", "unreadable"):
+                out.append(f"  {s.path}: {s.status}" + (f" ({s.error})" if s.error else ""))
+        for group in ("id", *DIGEST_GROUPS):
+            ids = self.rows_differing(group)
+            if ids:
+                kind = "must not differ" if group in MUST_MATCH else "renderer-dependent"
+                show = ", ".join(ids[:5]) + (f", ... (+{len(ids) - 5})" if len(ids) > 5 else "")
+                out.append(f"  {group} differ ({kind}) in {len(ids)} row(s): {show}")
+        if self.pixel_diff is not None:
+            d = self.pixel_diff
+            out.append(f"  pixels vs the reference: {d['pixels']} channel value(s) in {d['rows']} row(s) differ, "
+                       f"max |diff| {d['max']}, mean |diff| {d['mean']:.3f} (over differing values)")
+        elif self.rows_differing("pixels"):
+            out.append("  (pass --reference DIR, a copy of the release, to measure the pixel differences)")
+        keys = sorted(set(self.here) | set(self.release))
+        diffs = [f"{k} {self.release.get(k)} -> {self.here.get(k)}" for k in keys
+                 if self.here.get(k) != self.release.get(k)]
+        out.append("  software/renderer: " + ("; ".join(diffs) if diffs else "the same as the release's"))
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        return {"version": self.version, "split": self.split, "size_name": self.size_name,
+                "verdict": self.verdict, "exit_code": self.exit_code, "here": self.here, "release": self.release,
+                "pixel_diff": self.pixel_diff,
+                "shards": [vars(s) for s in self.shards]}
+
+
+def _identity(split_dir: Path) -> tuple[str, str, str]:
+    try:
+        m = json.loads((split_dir / "manifest.json").read_text())
+        return m["version"], m["split"], m["size_name"]
+    except (OSError, json.JSONDecodeError, KeyError) as e:
+        raise ScodError(f"{split_dir}: no readable manifest.json ({e}); give a complete split directory "
+                        "(scod-bench generate or download writes one)") from None
+
+
+def _check_shard(split_dir: Path, pinned: dict[str, Any]) -> ShardCheck:
+    p = safe_member(split_dir, pinned["path"])
+    check = ShardCheck(pinned["path"], "identical", expected_bytes=pinned["bytes"])
+    if not p.is_file():
+        check.status = "missing"
+        return check
+    check.bytes = p.stat().st_size
+    if check.bytes == pinned["bytes"] and sha256_of(p) == pinned["sha256"]:
+        return check
+    check.status = "differs"
+    try:
+        here = shard_digests(p)
+    except ScodError as e:
+        check.status, check.error = "unreadable", str(e).split(": ", 1)[-1]
+        return check
+    want = unpack_rows(pinned["rows"])
+    if len(here["id"]) != len(want["id"]):
+        check.differing["id"] = sorted(set(here["id"]) ^ set(want["id"])) or [f"{len(here['id'])} rows, "
+                                                                              f"pinned {len(want['id'])}"]
+        return check
+    for group in ("id", *DIGEST_GROUPS):
+        ids = [want["id"][k] for k, (a, b) in enumerate(zip(here[group], want[group])) if a != b]
+        if ids:
+            check.differing[group] = ids
+    return check
+
+
+def _verdict(shards: list[ShardCheck]) -> str:
+    if any(s.status in ("missing", "unreadable") or any(g in s.differing for g in MUST_MATCH) for s in shards):
+        return "labels"
+    if any("pixels" in s.differing for s in shards):
+        return "pixels"
+    return "content" if any(s.status != "identical" for s in shards) else "match"
+
+
+def _pixel_diff(split_dir: Path, reference: Path, shards: list[ShardCheck]) -> dict[str, Any]:
+    """Value-level differences of obs1/obs2 between ``split_dir`` and ``reference`` on the rows whose
+    pixel digests differ from the release."""
+    import pyarrow.parquet as pq
+
+    from scod_bench.core.png import decode_rgb
+
+    rows = values = 0
+    biggest, total = 0, 0.0
+    for s in shards:
+        ids = set(s.differing.get("pixels", []))
+        if not ids:
+            continue
+        ref = safe_member(reference, s.path)
+        if not ref.is_file():
+            raise ScodError(f"--reference {reference}: no {s.path} there; give a copy of the same split")
+        cols = ["id", "obs1", "obs2"]
+        mine = {r["id"]: r for r in pq.read_table(str(safe_member(split_dir, s.path)), columns=cols).to_pylist()
+                if r["id"] in ids}
+        theirs = {r["id"]: r for r in pq.read_table(str(ref), columns=cols).to_pylist() if r["id"] in ids}
+        for i in sorted(ids):
+            if i not in theirs:
+                raise ScodError(f"--reference {reference}: row {i} is not in {s.path}; give a copy of the same split")
+            d = np.concatenate([np.abs(decode_rgb(mine[i][c]["bytes"]).astype(np.int16)
+                                       - decode_rgb(theirs[i][c]["bytes"]).astype(np.int16)).ravel()
+                                for c in ("obs1", "obs2")])
+            nz = d[d > 0]
+            rows += bool(nz.size)
+            values += int(nz.size)
+            biggest = max(biggest, int(nz.max(initial=0)))
+            total += float(nz.sum())
+    return {"rows": rows, "pixels": values, "max": biggest, "mean": total / values if values else 0.0}
+
+
+def verify_split(split_dir: Path, release_file: Path | None = None, reference: Path | None = None) -> VerifyReport:
+    """Compare ``split_dir`` (a complete split directory) with its pinned release entry."""
+    split_dir = Path(split_dir)
+    version, split, size_name = _identity(split_dir)
+    base = version.split("+")[0]
+    entry = release_entry(load_release(base, release_file), split, size_name)
+    shards = [_check_shard(split_dir, f) for f in entry["files"]]
+    first = next((safe_member(split_dir, f["path"]) for f in entry["files"]
+                  if safe_member(split_dir, f["path"]).is_file()), None)
+    here = (shard_software(first) if first is not None else None) or {}
+    release = dict(entry.get("software", {}), renderer=entry.get("renderer", {}).get("device"))
+    report = VerifyReport(version, split, size_name, _verdict(shards), shards, here, release)
+    if reference is not None and report.verdict == "pixels":
+        report.pixel_diff = _pixel_diff(split_dir, Path(reference), shards)
+    return report

@@ -1,0 +1,119 @@
+"""``scod-bench verify``/``pin``: a split directory against a pinned release, and ``download --source generate``."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from scod_bench.core.png import decode_mask, decode_rgb, encode_png
+from scod_bench.data.release import load_release
+from scod_bench.data.verify import verify_split
+
+SHARD = "data/test-id-00001-of-00002.parquet"
+
+
+def cli(*args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "scod_bench.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def release(generated_split, tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("release") / "release.json"
+    r = cli("pin", str(generated_split), "--release", str(path))
+    assert r.returncode == 0, r.stderr
+    return path
+
+
+@pytest.fixture
+def copy(generated_split, tmp_path) -> Path:
+    out = tmp_path / "copy"
+    shutil.copytree(generated_split, out)
+    return out
+
+
+def _rewrite(shard: Path, row: int, column: str, change) -> None:
+    """Rewrite ``shard`` with ``change(array) -> array`` applied to one decoded image of one row."""
+    t = pq.read_table(str(shard))
+    rows = t.to_pylist()
+    decode = decode_mask if column.startswith("mask") else decode_rgb
+    img = change(decode(rows[row][column]["bytes"]).copy())
+    rows[row][column] = {"bytes": encode_png(img, bilevel=column.startswith("mask")), "path": None}
+    pq.write_table(pa.Table.from_pylist(rows, schema=t.schema), str(shard))
+
+
+def test_pin_records_every_shard_with_one_digest_line_per_row(release, generated_split):
+    entry = load_release("v1", release)["splits"]["test-id"]["mini"]
+    manifest = json.loads((generated_split / "manifest.json").read_text())
+    assert [f["sha256"] for f in entry["files"]] == [f["sha256"] for f in manifest["files"]]
+    assert entry["files"][1]["rows"][0].split(" ")[0] == "v1/test-id/000002"
+    assert all(len(line.split(" ")) == 5 for f in entry["files"] for line in f["rows"])
+
+
+def test_an_identical_copy_matches(release, copy):
+    r = cli("verify", str(copy), "--release", str(release))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("matches v1 release: v1 mini test-id, 2 shard(s) byte-identical")
+
+
+def test_one_changed_pixel_is_named_with_its_row_and_measured_against_a_reference(release, copy, generated_split):
+    def bump(img):
+        img[5, 7, 1] = (int(img[5, 7, 1]) + 9) % 256
+        return img
+
+    _rewrite(copy / SHARD, 1, "obs2", bump)
+    r = cli("verify", str(copy), "--release", str(release), "--reference", str(generated_split))
+    assert r.returncode == 3, r.stdout + r.stderr
+    assert "other pixels" in r.stdout and "pixels differ (renderer-dependent) in 1 row(s): v1/test-id/000003" in r.stdout
+    assert "1 channel value(s) in 1 row(s) differ, max |diff| 9" in r.stdout
+    assert "labels differ" not in r.stdout
+
+
+def test_a_changed_mask_pixel_means_not_the_release(release, copy):
+    def flip(m):
+        m[0, 0] = ~m[0, 0]
+        return m
+
+    _rewrite(copy / SHARD, 0, "mask1", flip)
+    report = verify_split(copy, release)
+    assert report.verdict == "labels" and report.exit_code == 1
+    assert report.rows_differing("labels") == ["v1/test-id/000002"] and not report.rows_differing("pixels")
+
+
+def test_other_container_bytes_with_the_same_content_are_said_so(release, copy):
+    t = pq.read_table(str(copy / SHARD))
+    pq.write_table(t, str(copy / SHARD), compression="zstd")
+    report = verify_split(copy, release)
+    assert report.verdict == "content" and report.exit_code == 3
+    assert report.lines()[0].startswith("same tuples, labels and pixels as the v1 release, other container bytes")
+
+
+def test_a_flipped_byte_names_the_shard_and_fails(release, copy):
+    shard = copy / SHARD
+    data = bytearray(shard.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    shard.write_bytes(bytes(data))
+    r = cli("verify", str(copy), "--release", str(release))
+    assert r.returncode != 0
+    assert f"{SHARD}: unreadable" in r.stdout or f"in 1 row(s)" in r.stdout
+
+
+def test_a_missing_shard_is_not_the_release(release, copy):
+    (copy / SHARD).unlink()
+    report = verify_split(copy, release)
+    assert report.exit_code == 1 and [s.status for s in report.shards] == ["identical", "missing"]
+
+
+def test_an_unpinned_split_is_one_clear_error(release, copy):
+    m = json.loads((copy / "manifest.json").read_text())
+    (copy / "manifest.json").write_text(json.dumps(dict(m, size_name="full")))
+    r = cli("verify", str(copy), "--release", str(release))
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1].endswith("pins no full test-id split (pinned: test-id/mini)")
