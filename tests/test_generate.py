@@ -47,6 +47,18 @@ def test_v1_tuples_are_those_v1_was_published_with(reference):
     assert rows == recorded
 
 
+def test_v1_pixels_and_masks_are_those_v1_was_published_with(reference):
+    """Pixels are pinned too: the digests of rows 0-3's decoded images and masks equal the recorded ones."""
+    from scod_bench.data.release import shard_digests
+
+    recorded = json.loads((Path(__file__).parent / "data" / "v1_test-id_rows_0-3.json").read_text())["digests"]
+    got = {}
+    for p in sorted((reference / "data").glob("*.parquet")):
+        d = shard_digests(p)
+        got.update({i: {"labels": lab, "pixels": pix} for i, lab, pix in zip(d["id"], d["labels"], d["pixels"])})
+    assert got == recorded
+
+
 def test_the_256_variant_renders_the_same_experiment_and_the_process_switches_sessions_cleanly(reference, tmp_path):
     from scod_bench.data.torch_dataset import SCODDataset
 
