@@ -61,8 +61,8 @@ def test_committed_leaderboard_validates_and_holds_the_paper_rows():
 
 def test_committed_renderings_are_up_to_date():
     doc = load(REPO / "leaderboard" / "leaderboard.json")
-    assert (REPO / "leaderboard" / "README.md").read_text() == render(doc, "md")
-    assert (REPO / "leaderboard" / "index.html").read_text() == render(doc, "html")
+    assert (REPO / "leaderboard" / "README.md").read_text() == render(doc, "md", base=REPO / "leaderboard")
+    assert (REPO / "leaderboard" / "index.html").read_text() == render(doc, "html", base=REPO / "leaderboard")
 
 
 def test_repo_schema_is_the_packaged_schema():
@@ -159,3 +159,87 @@ def test_cli_leaderboard_writes_html(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert out.read_text().startswith("<!DOCTYPE html>")
+
+
+# ---------------------------------------------------------------- per-tuple scores, compare --leaderboard, marks
+
+
+def test_submit_keeps_per_tuple_scores_that_reproduce_the_entry(preds, generated_split, tmp_path):
+    from scod_bench.data.manifest import sha256_of
+    from scod_bench.evaluation.tuple_scores import read_scores
+
+    lb = tmp_path / "lb.json"
+    entry = submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
+    path = tmp_path / entry["scores"]["path"]
+    assert entry["scores"]["path"].startswith("scores/test-id-mini-empty-masks-") and path.is_file()
+    assert sha256_of(path) == entry["scores"]["sha256"]
+    scores, meta = read_scores(path)
+    gt = load_ground_truth(generated_split)
+    assert scores.ids == gt.ids and list(scores.truth) == list(gt.truth)
+    assert meta["manifest_sha256"] == entry["dataset"]["manifest_sha256"] and meta["method"] == "empty masks"
+    free = scores.truth == 0
+    assert (scores.pred[free] == scores.truth[free]).mean() == entry["metrics"]["free_space_accuracy"]["value"]
+    validate(load(lb))
+
+
+def test_compare_leaderboard_matches_compare_on_the_files(preds, generated_split, tmp_path):
+    from scod_bench.evaluation.compare import compare_methods
+    from scod_bench.evaluation.leaderboard import compare_entries
+
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
+    submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
+    stored = compare_entries(lb, "test-id", "mini", ["empty masks", "oracle"])
+    files = compare_methods([preds / "empty.jsonl", preds / "gt.jsonl"], generated_split, ["empty masks", "oracle"])
+    assert stored["comparisons"][0]["metrics"] == files["comparisons"][0]["metrics"]
+    assert stored["comparisons"][0]["by_size"] == files["comparisons"][0]["by_size"]
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "compare", "--leaderboard", str(lb), "--split",
+                        "test-id", "--size", "mini", "empty masks", "oracle"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "oracle  vs  empty masks" in r.stdout
+
+
+def test_compare_leaderboard_refuses_an_altered_scores_file_and_an_unknown_name(preds, generated_split, tmp_path):
+    from scod_bench.evaluation.leaderboard import compare_entries
+
+    lb = tmp_path / "lb.json"
+    a = submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
+    submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
+    with pytest.raises(LeaderboardError, match="entries there: 'empty masks', 'oracle'"):
+        compare_entries(lb, "test-id", "mini", ["empty masks", "nobody"])
+    with open(tmp_path / a["scores"]["path"], "ab") as f:
+        f.write(b"x")
+    with pytest.raises(LeaderboardError, match="does not match the sha256 its entry records"):
+        compare_entries(lb, "test-id", "mini", ["empty masks", "oracle"])
+
+
+def test_a_significantly_better_later_entry_is_marked_and_a_copy_is_not(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
+    submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
+    doc = load(lb)
+    md = render_markdown(doc, base=tmp_path)
+    assert "| oracle ▲ |" in md.replace("[oracle](https://example.org/code) ▲", "oracle ▲")
+    assert "- ▲ oracle: Δ movable IoU +1.000" in md and "vs empty masks (the best before it)" in md
+    page = render_html(doc, base=tmp_path)
+    assert 'class="mark" href="#t-test-id-mini-4-tuples-cmp-0"' in page and 'id="t-test-id-mini-4-tuples-cmp-0"' in page
+    assert "▲" not in render_markdown(doc).split("\n", 4)[-1]  # no scores folder given: no marks
+
+    lb2 = tmp_path / "copy" / "lb.json"
+    submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb2)
+    doc2 = load(lb2)
+    doc2["entries"].append(dict(copy.deepcopy(doc2["entries"][-1]), date="2030-01-01T00:00:00+00:00",
+                                method=dict(doc2["entries"][-1]["method"], name="oracle again")))
+    assert "▲" not in render_markdown(doc2, base=lb2.parent).split("\n", 4)[-1]
+
+
+def test_html_has_a_split_selector_a_chart_per_split_and_test_id_first(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
+    page = render_html(load(lb), base=tmp_path)
+    assert '<select id="split-select">' in page
+    sections = [s.split('"')[0] for s in page.split('<section id="')[1:]]
+    assert sections[0] == "t-test-id-mini-4-tuples" and "t-test-gen" in sections
+    assert '<svg class="chart"' in page and 'data-method="oracle" data-v="1.000000"' in page
+    assert "<script src" not in page and "http://" not in page.replace("https://example.org/code", "")

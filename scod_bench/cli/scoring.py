@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from scod_bench.core.errors import ScodError
+
 
 def cmd_evaluate(args) -> int:
     from scod_bench.core.atomic import write_atomic
@@ -38,7 +40,7 @@ def cmd_leaderboard(args) -> int:
     from scod_bench.core.atomic import write_atomic
     from scod_bench.evaluation.leaderboard import load, render
 
-    text = render(load(args.leaderboard), args.format, args.sort)
+    text = render(load(args.leaderboard), args.format, args.sort, base=Path(args.leaderboard).parent)
     if args.out:
         write_atomic(args.out, text)
         print(f"wrote {args.out}")
@@ -54,7 +56,17 @@ def cmd_compare(args) -> int:
     from scod_bench.evaluation.metrics import BootstrapConfig
 
     cfg = CompareConfig(BootstrapConfig(resamples=args.resamples), args.alpha, EvalConfig(verify_files=not args.no_verify))
-    report = compare_methods(args.predictions, args.data, args.names, cfg)
+    if args.leaderboard is not None:
+        from scod_bench.evaluation.leaderboard import compare_entries
+
+        if args.data is not None or args.names or args.split is None:
+            raise ScodError("compare --leaderboard PATH --split SPLIT [--size SIZE] \"method A\" \"method B\" ...: "
+                            "give entry names instead of files, and no --data or --names")
+        report = compare_entries(args.leaderboard, args.split, args.size, [str(p) for p in args.predictions], cfg)
+    else:
+        if args.data is None:
+            raise ScodError("compare needs --data DIR (the split the predictions are for), or --leaderboard PATH")
+        report = compare_methods(args.predictions, args.data, args.names, cfg)
     print(format_comparison(report), end="")
     if args.json:
         write_atomic(args.json, json.dumps(report, indent=1) + "\n")
@@ -88,8 +100,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "free-space and balanced accuracy (95 % CIs, two-sided p-values), an exact "
                                     "McNemar test on outcome correctness, Holm's correction over the comparisons, "
                                     "and the same differences per factor and per moved-object size.")
-    cp.add_argument("predictions", type=Path, nargs="+", help="two or more predictions .jsonl; the first is the reference")
-    cp.add_argument("--data", type=Path, required=True, help="split directory all files are for")
+    cp.add_argument("predictions", type=Path, nargs="+",
+                    help="two or more predictions .jsonl (with --leaderboard: entry names); the first is the reference")
+    cp.add_argument("--data", type=Path, default=None, help="split directory all files are for")
+    cp.add_argument("--leaderboard", type=Path, default=None,
+                    help="compare stored entries of this leaderboard JSON by name, from their per-tuple scores")
+    cp.add_argument("--split", default=None, help="--leaderboard: the entries' split, e.g. test-id")
+    cp.add_argument("--size", default="full", help="--leaderboard: the entries' size name (default: full)")
     cp.add_argument("--names", nargs="+", default=None, help="method names, one per file (default: file names)")
     cp.add_argument("--json", type=Path, default=None, help="also write the full report as JSON here")
     cp.add_argument("--plot", type=Path, default=None, help="also draw movable IoU and its Δ per size bin (PNG)")

@@ -24,16 +24,8 @@ import numpy as np
 
 from scod_bench.core.tuples import OUTCOMES
 
-from .evaluate import (
-    FACTORS,
-    SIZE_BINS,
-    EvalConfig,
-    EvaluationError,
-    _headline,
-    _size_bin,
-    load_ground_truth,
-    score_predictions,
-)
+from .evaluate import FACTORS, EvalConfig, EvaluationError, _headline, evaluate_with_scores, load_ground_truth, size_bins
+from .tuple_scores import TupleScores
 from .metrics import DIFFERENT, IDENTICAL, MOVED, BootstrapConfig, StratifiedBootstrap
 
 PROTOCOL = "scod-compare-1"
@@ -116,21 +108,39 @@ def compare_methods(paths: list[str | Path], data: str | Path, names: list[str] 
     """Compare predictions files 2..k with the first on the split in ``data``; a JSON-able report."""
     if len(paths) < 2:
         raise EvaluationError("compare needs at least two predictions files (the first is the reference)")
-    names = list(names) if names else [Path(p).stem for p in paths]
-    if len(names) != len(paths):
-        raise EvaluationError(f"--names gives {len(names)} names for {len(paths)} predictions files")
+    names = _check_names(list(names) if names else [Path(p).stem for p in paths], len(paths))
+    gt = load_ground_truth(data, cfg.eval.verify_files)
+    scored = []
+    for path in paths:
+        report, scores = evaluate_with_scores(path, gt, cfg.eval)
+        scored.append((str(path), report["predictions"]["sha256"], scores))
+    dataset = {"name": gt.manifest.get("dataset"), "version": gt.manifest.get("version"),
+               "split": gt.manifest.get("split"), "size": len(gt.ids), "manifest_sha256": gt.manifest_sha256}
+    return compare_scores(names, scored, dataset, cfg)
+
+
+def _check_names(names: list[str], n: int) -> list[str]:
+    if len(names) != n:
+        raise EvaluationError(f"--names gives {len(names)} names for {n} predictions files")
     if len(set(names)) != len(names):
         raise EvaluationError(f"method names must differ, got {names}; pass --names")
-    gt = load_ground_truth(data, cfg.eval.verify_files)
-    methods = []
-    for name, path in zip(names, paths):
-        s, sha = score_predictions(path, gt, cfg.eval)
-        methods.append(Method(name, str(path), sha, s.pred.copy(), s.pair_iou.copy()))
-    truth = gt.truth
+    return names
+
+
+def compare_scores(names: list[str], scored: list[tuple[str, str, TupleScores]], dataset: dict[str, Any],
+                   cfg: CompareConfig = CompareConfig()) -> dict[str, Any]:
+    """Compare methods 2..k with the first from their per-tuple scores ((source, sha256, scores) each) on the
+    same tuples of the split described by ``dataset``; a JSON-able report."""
+    names = _check_names(names, len(scored))
+    first = scored[0][2]
+    for name, (_, _, sc) in zip(names[1:], scored[1:]):
+        if sc.ids != first.ids or not np.array_equal(sc.truth, first.truth):
+            raise EvaluationError(f"{name} was scored on other tuples than {names[0]}; compare needs the same split")
+    methods = [Method(n, src, sha, sc.pred.copy(), sc.pair_iou.copy()) for n, (src, sha, sc) in zip(names, scored)]
+    truth, sizes = first.truth, first.moved_size
     boot = StratifiedBootstrap(truth, cfg.bootstrap)
     everything = np.ones(len(truth), bool)
     ref = methods[0]
-    sizes = _moved_sizes(gt)
     comparisons = []
     for other in methods[1:]:
         deltas = _metric_deltas(boot, truth, ref, other, everything)
@@ -140,14 +150,13 @@ def compare_methods(paths: list[str | Path], data: str | Path, names: list[str] 
         comparisons.append({
             "a": ref.name, "b": other.name, "metrics": deltas,
             "mcnemar": mcnemar_exact(ref.pred == truth, other.pred == truth),
-            "by_factor": _by_factor(gt, boot, truth, ref, other),
+            "by_factor": _by_factor(first.factors, boot, truth, ref, other),
             "by_size": _by_size(sizes, boot, truth, ref, other),
         })
     _apply_holm(comparisons, cfg.alpha)
     return {
         "protocol": PROTOCOL,
-        "dataset": {"name": gt.manifest.get("dataset"), "version": gt.manifest.get("version"),
-                    "split": gt.manifest.get("split"), "size": len(gt.ids), "manifest_sha256": gt.manifest_sha256},
+        "dataset": dataset,
         "bootstrap": {"resamples": cfg.bootstrap.resamples, "seed": cfg.bootstrap.seed, "level": cfg.bootstrap.level,
                       "stratified_by": "true outcome", "paired": True},
         "alpha": cfg.alpha,
@@ -168,34 +177,21 @@ def _levels(truth: np.ndarray, m: Method) -> dict[str, float | None]:
     return {name: headline[name]["value"] for name in METRICS}
 
 
-def _by_factor(gt, boot, truth, a: Method, b: Method) -> dict[str, Any]:
+def _by_factor(factors: dict[str, list[str]], boot, truth, a: Method, b: Method) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in FACTORS:
-        vals = np.asarray(gt.factors[f])
+        vals = np.asarray(factors[f])
         out[f] = {v: _metric_deltas(boot, truth, a, b, vals == v) for v in sorted(set(vals.tolist()))}
     return out
 
 
-def _moved_sizes(gt) -> np.ndarray:
-    """Mean ground-truth coverage of each moved tuple's two masks (0 for the other tuples), length n."""
-    sizes = np.zeros(len(gt.truth))
-    for i in np.flatnonzero(gt.truth == MOVED):
-        sizes[i] = 0.5 * (gt.mask(i, 0).mean() + gt.mask(i, 1).mean())
-    return sizes
-
-
-def _bins(sizes: np.ndarray, truth: np.ndarray):
-    for lo, hi in SIZE_BINS:
-        yield _size_bin(lo, hi), (truth == MOVED) & (sizes >= lo) & (sizes < hi)
-
-
 def _by_size(sizes, boot, truth, a: Method, b: Method) -> dict[str, Any]:
-    return {name: _paired(boot, a.pair_iou, b.pair_iou, sel) for name, sel in _bins(sizes, truth)}
+    return {name: _paired(boot, a.pair_iou, b.pair_iou, sel) for name, sel in size_bins(sizes, truth)}
 
 
 def _iou_by_size(sizes, boot, truth, m: Method) -> dict[str, Any]:
     out = {}
-    for name, sel in _bins(sizes, truth):
+    for name, sel in size_bins(sizes, truth):
         n = int(sel.sum())
         ci = boot.mean_ci(m.pair_iou, sel) if n else None
         out[name] = {"value": float(m.pair_iou[sel].mean()) if n else None, "ci": list(ci) if ci else None, "n": n}

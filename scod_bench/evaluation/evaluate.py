@@ -40,9 +40,10 @@ from .metrics import (
     iou,
 )
 from .predictions import PredictionError, PredictionReader
+from .tuple_scores import FACTOR_COLUMNS, TupleScores
 
 PROTOCOL = "scod-eval-1"
-FACTORS = ("scene_family", "palette", "object_set", "fov_deg")
+FACTORS = FACTOR_COLUMNS
 SIZE_BINS = ((0.0, 0.01), (0.01, 0.02), (0.02, 0.05), (0.05, 1.01))
 """Moved-object size bins: mean ground-truth mask coverage, as a fraction of the image."""
 HEADLINE = ("movable_iou", "immovable_accuracy", "free_space_accuracy")
@@ -224,18 +225,31 @@ def _size_bin(lo: float, hi: float) -> str:
     return f"{100 * lo:g}-{min(100 * hi, 100):g}%"
 
 
-def _breakdowns(gt: GroundTruth, s: _Scores) -> dict[str, Any]:
+def moved_sizes(gt: GroundTruth) -> np.ndarray:
+    """float64 (n,): mean ground-truth coverage of each moved tuple's two masks (fraction of the image);
+    0 for the other tuples."""
+    sizes = np.zeros(len(gt.truth))
+    for i in np.flatnonzero(gt.truth == MOVED):
+        sizes[i] = 0.5 * (gt.mask(i, 0).mean() + gt.mask(i, 1).mean())
+    return sizes
+
+
+def size_bins(sizes: np.ndarray, truth: np.ndarray):
+    """(bin name, bool mask of the moved tuples in it) for each of ``SIZE_BINS``."""
+    for lo, hi in SIZE_BINS:
+        yield _size_bin(lo, hi), (truth == MOVED) & (sizes >= lo) & (sizes < hi)
+
+
+def _breakdowns(gt: GroundTruth, s: _Scores, sizes: np.ndarray) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in FACTORS:
         vals = np.asarray(gt.factors[f])
         out[f] = {v: _headline(gt.truth[vals == v], s.pred[vals == v], s.pair_iou[vals == v], None)
                   for v in sorted(set(vals.tolist()))}
-    moved = np.flatnonzero(gt.truth == MOVED)
-    sizes = np.array([0.5 * (gt.mask(i, 0).mean() + gt.mask(i, 1).mean()) for i in moved])
     bins = {}
-    for lo, hi in SIZE_BINS:
-        sel = moved[(sizes >= lo) & (sizes < hi)] if len(moved) else moved
-        bins[_size_bin(lo, hi)] = {"movable_iou": _metric(float(s.pair_iou[sel].mean()) if len(sel) else None,
+    for name, in_bin in size_bins(sizes, gt.truth):
+        sel = np.flatnonzero(in_bin)
+        bins[name] = {"movable_iou": _metric(float(s.pair_iou[sel].mean()) if len(sel) else None,
                                                           None, len(sel))}
     out["moved_size"] = bins
     return out
@@ -244,8 +258,15 @@ def _breakdowns(gt: GroundTruth, s: _Scores) -> dict[str, Any]:
 def evaluate(predictions: str | Path, data: str | Path | GroundTruth, cfg: EvalConfig = EvalConfig()
              ) -> dict[str, Any]:
     """Score a predictions file against a split; returns the JSON-ready report."""
+    return evaluate_with_scores(predictions, data, cfg)[0]
+
+
+def evaluate_with_scores(predictions: str | Path, data: str | Path | GroundTruth, cfg: EvalConfig = EvalConfig()
+                         ) -> tuple[dict[str, Any], TupleScores]:
+    """The report of ``evaluate`` and the per-tuple scores it was computed from."""
     gt = data if isinstance(data, GroundTruth) else load_ground_truth(data, cfg.verify_files)
     s, sha = score_predictions(predictions, gt, cfg)
+    sizes = moved_sizes(gt)
     boot = StratifiedBootstrap(gt.truth, cfg.bootstrap)
     metrics = _headline(gt.truth, s.pred, s.pair_iou, boot)
     if s.with_swap:
@@ -266,8 +287,11 @@ def evaluate(predictions: str | Path, data: str | Path | GroundTruth, cfg: EvalC
         "metrics": metrics,
         "confusion": {"rows": "truth", "columns": "prediction", "labels": list(OUTCOMES),
                       "matrix": confusion(gt.truth, s.pred).tolist()},
-        "breakdown": _breakdowns(gt, s),
-    }
+        "breakdown": _breakdowns(gt, s, sizes),
+    }, TupleScores(ids=list(gt.ids), truth=gt.truth.copy(), pred=s.pred.copy(), pair_iou=s.pair_iou.copy(),
+                   swap_iou=s.swap_iou.copy() if s.with_swap else np.full(s.n, np.nan),
+                   swap_same=s.swap_same.copy() if s.with_swap else np.full(s.n, np.nan),
+                   factors={f: list(gt.factors[f]) for f in FACTORS}, moved_size=sizes)
 
 
 def _fmt(metric: dict[str, Any], pct: bool) -> tuple[str, str]:
