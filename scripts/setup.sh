@@ -3,7 +3,8 @@
 #   1. the CPU Vulkan driver SAPIEN needs (Mesa lavapipe >= 24.3),
 #   2. a virtual environment in .venv built from the machine's Python 3.11,
 #   3. torch==2.13.0 (pinned: an unpinned torch pulls a multi-GB CUDA build),
-#   4. the package with its [sim,train,dev,cluster] extras, under constraints/v1.txt (the versions that shape the data).
+#   4. the package with its [sim,train,dev,cluster] extras, under constraints/v1.txt (the versions that shape the data),
+#   5. Debian's chromium and chromium-driver, for the test suite's browser test of the rendered leaderboard.
 # Re-running it does nothing that is already done.
 
 
@@ -165,11 +166,25 @@ install_packages() {
   echo "$key" > "$stamp"
 }
 
+install_browser() {
+  if [ -x /usr/bin/chromium ] && [ -x /usr/bin/chromedriver ]; then
+    say "chromium and chromedriver present"
+    return
+  fi
+  if [ "$(id -u)" -ne 0 ]; then
+    die "need root to install chromium and chromium-driver (the test suite's browser test); run this as root or install them yourself, then re-run"
+  fi
+  say "installing chromium and chromium-driver (browser test of the leaderboard page)"
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null \
+    || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null; }
+}
+
 main() {
   set -euo pipefail
   install_vulkan
   make_venv
   install_packages
+  install_browser
   say "ready: $VENV"
 }
 

@@ -45,6 +45,7 @@ def test_demo_writes_splits_predictions_reports_leaderboard_figure_map_and_table
     maps = sorted(p.parent.name for p in (out / "map").glob("*/*/map.png"))
     assert maps == ["aligned-subtraction", "diff-unet-small", "flownet-s-small", "naive", "oracle", "raft-small"]
     assert (out / "results.md").read_text() == summary["table"]
+    assert summary["release"] == {"test-id": "not pinned"}  # a 6-tuple split: the release pins mini and full
     assert set(summary["map"]) == {"oracle", "naive", "aligned-subtraction", "diff-unet-small", "flownet-s-small",
                                    "raft-small"}
 

@@ -243,3 +243,25 @@ def test_html_has_a_split_selector_a_chart_per_split_and_test_id_first(preds, ge
     assert sections[0] == "t-test-id-mini-4-tuples" and "t-test-gen" in sections
     assert '<svg class="chart"' in page and 'data-method="oracle" data-v="1.000000"' in page
     assert "<script src" not in page and "http://" not in page.replace("https://example.org/code", "")
+
+
+def test_backfill_attaches_scores_to_an_entry_submitted_without_them(preds, generated_split, tmp_path):
+    from scod_bench.evaluation.leaderboard import backfill_scores, compare_entries
+
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
+    submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
+    doc = load(lb)
+    old = next(e for e in doc["entries"] if e["method"]["name"] == "empty masks")
+    (tmp_path / old.pop("scores")["path"]).unlink()  # as an entry from before scores were kept
+    lb.write_text(json.dumps(doc, indent=1) + "\n")
+    with pytest.raises(LeaderboardError, match="no entry on v1/test-id"):
+        backfill_scores(preds / "full.jsonl", generated_split, lb)
+    [e] = backfill_scores(preds / "empty.jsonl", generated_split, lb)
+    assert e["method"]["name"] == "empty masks" and (tmp_path / e["scores"]["path"]).is_file()
+    assert compare_entries(lb, "test-id", "mini", ["empty masks", "oracle"])["comparisons"][0]["metrics"]
+    tampered = load(lb)
+    next(x for x in tampered["entries"] if x["method"]["name"] == "oracle")["metrics"]["movable_iou"]["value"] = 0.5
+    lb.write_text(json.dumps(tampered, indent=1) + "\n")
+    with pytest.raises(LeaderboardError, match="re-scores 'oracle' differently"):
+        backfill_scores(preds / "gt.jsonl", generated_split, lb)

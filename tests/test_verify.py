@@ -117,3 +117,28 @@ def test_an_unpinned_split_is_one_clear_error(release, copy):
     r = cli("verify", str(copy), "--release", str(release))
     assert r.returncode == 2
     assert r.stderr.strip().splitlines()[-1].endswith("pins no full test-id split (pinned: test-id/mini)")
+
+
+def test_the_shipped_release_pins_every_mini_split():
+    rel = load_release("v1")
+    minis = sorted(s for s, sizes in rel["splits"].items() if "mini" in sizes)
+    assert minis == ["test-gen", "test-gen-fov", "test-gen-object", "test-gen-scene", "test-id", "train", "train-dr",
+                     "val"]
+    for sizes in rel["splits"].values():
+        for entry in sizes.values():
+            assert sum(f["num_rows"] for f in entry["files"]) == entry["size"] == sum(entry["outcome_counts"].values())
+            assert all(len(f["rows"]) == f["num_rows"] for f in entry["files"])
+
+
+def test_download_source_generate_makes_the_mini_test_id_of_the_release_here(tmp_path):
+    """On every CI machine: the mini test-id generated here is the pinned release, byte for byte."""
+    out = tmp_path / "test-id"
+    r = cli("download", "--split", "test-id", "--size", "mini", "--source", "generate", "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "matches v1 release: v1 mini test-id, 1 shard(s) byte-identical" in r.stdout
+    preds = tmp_path / "naive.jsonl"
+    ckpt = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints" / "naive.pt"
+    assert cli("predict", "--checkpoint", str(ckpt), "--data", str(out), "--out", str(preds), "--quiet").returncode == 0
+    ev = cli("evaluate", str(preds), "--data", str(out), "--json", str(tmp_path / "report.json"))
+    assert ev.returncode == 0, ev.stderr
+    assert json.loads((tmp_path / "report.json").read_text())["dataset"]["size"] == 60

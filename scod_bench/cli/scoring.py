@@ -23,8 +23,15 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_submit(args) -> int:
-    from scod_bench.evaluation.leaderboard import Method, Submission, format_metric, submit
+    from scod_bench.evaluation.leaderboard import Method, Submission, backfill_scores, format_metric, submit
 
+    if args.backfill:
+        for e in backfill_scores(args.predictions, args.data, args.leaderboard):
+            print(f"per-tuple scores attached to {e['method']['name']!r} on {e['dataset']['split']} "
+                  f"({e['dataset']['size_name']}): {e['scores']['path']}")
+        return 0
+    if not args.name:
+        raise ScodError("submit needs --name (the method name shown on the leaderboard), or --backfill")
     official = {"yes": True, "no": False}[args.official_train]
     sub = Submission(args.predictions, args.data, Method(args.name, args.description, args.url, args.parameters),
                      args.submitter, args.notes, official)
@@ -121,7 +128,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "version mismatch and an exact duplicate; safe to run concurrently.")
     sm.add_argument("predictions", type=Path, help="predictions .jsonl")
     sm.add_argument("--data", type=Path, required=True, help="split directory the predictions are for")
-    sm.add_argument("--name", required=True, help="method name shown on the leaderboard")
+    sm.add_argument("--name", default=None, help="method name shown on the leaderboard (required unless --backfill)")
+    sm.add_argument("--backfill", action="store_true",
+                    help="add no entry: attach per-tuple scores to the existing entries with these predictions "
+                         "(submitted before scores were kept) if the re-evaluation reproduces their metrics")
     sm.add_argument("--description", default="", help="one-line method description")
     sm.add_argument("--url", default=None, help="code or paper URL")
     sm.add_argument("--parameters", type=int, default=None, help="number of model parameters")

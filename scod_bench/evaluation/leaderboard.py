@@ -170,6 +170,42 @@ def submit(sub: Submission, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = E
     return entry
 
 
+def backfill_scores(predictions: Path, data: Path, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = EvalConfig(),
+                    lock_timeout_s: float = 120.0) -> list[dict[str, Any]]:
+    """Attach per-tuple scores to the entries that were submitted without them, from their predictions
+    regenerated: every evaluated entry on the same (version, split, size) whose predictions sha256 equals
+    this file's and whose recorded metrics this evaluation reproduces exactly (values and CIs; so the
+    tuples and labels are the same even if the split directory was regenerated). Returns those entries."""
+    from filelock import FileLock, Timeout
+
+    report, scores = evaluate_with_scores(predictions, data, cfg)
+    d, sha = report["dataset"], report["predictions"]["sha256"]
+    p = Path(path)
+    try:
+        with FileLock(str(p) + ".lock", timeout=lock_timeout_s):
+            doc = load(p)
+            same = [e for e in doc["entries"] if e["kind"] == "evaluated" and e.get("predictions_sha256") == sha
+                    and (e["dataset"]["version"], e["dataset"]["split"], e["dataset"]["size"])
+                    == (d["version"], d["split"], d["size"])]
+            if not same:
+                raise LeaderboardError(f"no entry on {d['version']}/{d['split']} ({d['size']} tuples) in {p} has these "
+                                       f"predictions (sha256 {sha[:12]}...); submit them instead")
+            for e in same:
+                if any(e["metrics"].get(k) != v for k, v in report["metrics"].items() if k in e["metrics"]):
+                    raise LeaderboardError(f"{predictions} re-scores {e['method']['name']!r} differently from its entry "
+                                           "(other tuples or labels in --data?); nothing attached")
+            for e in same:
+                rel = f"scores/{scores_file_name(e)}"
+                scores.write_parquet(p.parent / rel, dict(e["dataset"], method=e["method"]["name"],
+                                                          predictions_sha256=sha))
+                e["scores"] = {"path": rel, "sha256": sha256_of(p.parent / rel)}
+            validate(doc)
+            write_atomic(p, json.dumps(doc, indent=1) + "\n", fsync=True)
+    except Timeout:
+        raise LeaderboardError(f"could not lock {p}.lock within {lock_timeout_s:.0f} s; is another submit stuck?")
+    return same
+
+
 def scores_file_name(entry: dict[str, Any]) -> str:
     """``<split>-<size name>-<method slug>-<predictions sha256, 12 hex>.parquet``: unique per entry."""
     d = entry["dataset"]

@@ -177,6 +177,7 @@ class Demo:
         t0 = time.perf_counter()
         for split in self.cfg.splits:
             self._timed(f"generate {self.cfg.version}/{split} ({self.cfg.size})", lambda s=split: self.generate(s))
+            self.verify(split)
         import torch
 
         torch.set_num_threads(self.cfg.threads)
@@ -225,6 +226,19 @@ class Demo:
         for p in result["repaired"]:
             self.say(f"    {p} did not match its manifest; generated it again")
         return False
+
+    def verify(self, split: str) -> None:
+        """Compare the generated split with the pinned release; the verdict goes to the log and the summary."""
+        from scod_bench.data.verify import verify_split
+
+        try:
+            report = verify_split(self.split_dir(split))
+            verdict, lines = report.verdict, report.lines()
+        except ScodError as e:  # e.g. a size the release does not pin
+            verdict, lines = "not pinned", [f"not compared with the release: {e}"]
+        self.summary.setdefault("release", {})[split] = verdict
+        for line in lines:
+            self.say(f"    {line}")
 
     def _pred_path(self, b: Baseline, split: str) -> Path:
         return self.out / "predictions" / b.model / f"{split}.jsonl"
@@ -281,8 +295,8 @@ class Demo:
             submit(sub, path)
             added += 1
         doc = load(path)
-        write_atomic(d / "README.md", render(doc, "md"))
-        write_atomic(d / "index.html", render(doc, "html"))
+        write_atomic(d / "README.md", render(doc, "md", base=path.parent))
+        write_atomic(d / "index.html", render(doc, "html", base=path.parent))
         self.summary["files"]["leaderboard"] = {"json": str(path), "markdown": str(d / "README.md"),
                                                 "html": str(d / "index.html")}
         return added == 0

@@ -1,0 +1,80 @@
+"""The rendered leaderboard page in a real headless browser (Debian's chromium + chromedriver, installed by
+scripts/setup.sh), served over HTTP on 127.0.0.1: sort a column by clicking it, jump with the selector."""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import shutil
+import threading
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+CHROMIUM, DRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
+
+
+@pytest.fixture(scope="module")
+def page_url():
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(REPO / "leaderboard"))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{server.server_address[1]}/index.html"
+    server.shutdown()
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    assert Path(CHROMIUM).exists() and shutil.which(DRIVER), \
+        "chromium and chromium-driver are missing: run scripts/setup.sh (it installs them for the test suite)"
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 f"--user-data-dir={tmp_path_factory.mktemp('chromium')}"):
+        opts.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    yield driver
+    driver.quit()
+
+
+def _column(browser, section: str, col: int) -> list[float]:
+    from selenium.webdriver.common.by import By
+
+    cells = browser.find_elements(By.CSS_SELECTOR, f"section#{section} tbody tr td:nth-child({col + 1})")
+    return [float(c.get_attribute("data-v")) if c.get_attribute("data-v") not in ("None", "") else -1.0
+            for c in cells]
+
+
+def test_clicking_a_metric_header_sorts_that_table_both_ways(browser, page_url):
+    from selenium.webdriver.common.by import By
+
+    browser.get(page_url)
+    section = browser.find_elements(By.CSS_SELECTOR, "section")[0].get_attribute("id")
+    assert section.startswith("t-test-id-full")
+    header = browser.find_element(By.CSS_SELECTOR, f"section#{section} th[data-col='2']")  # immovable accuracy
+    header.click()
+    first = _column(browser, section, 2)
+    assert len(first) >= 3 and first == sorted(first, reverse=True)
+    header.click()
+    second = _column(browser, section, 2)
+    assert second == sorted(first)
+
+
+def test_the_selector_jumps_to_a_split_and_every_section_has_a_chart(browser, page_url):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select
+
+    browser.get(page_url)
+    select = Select(browser.find_element(By.ID, "split-select"))
+    target = next(o.get_attribute("value") for o in select.options if o.get_attribute("value").startswith("t-test-gen-"))
+    select.select_by_value(target)
+    assert browser.execute_script("return location.hash") == f"#{target}"
+    for section in browser.find_elements(By.CSS_SELECTOR, "section"):
+        evaluated = section.find_elements(By.CSS_SELECTOR, "tbody tr.evaluated")
+        bars = section.find_elements(By.CSS_SELECTOR, "svg.chart g.bar")
+        assert len(bars) == len(evaluated) > 0
