@@ -31,6 +31,23 @@ def cmd_predict(args) -> int:
     return 0
 
 
+def cmd_calibrate(args) -> int:
+    from scod_bench.models.calibrate import calibrate_checkpoint
+
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    res = calibrate_checkpoint(args.checkpoint, args.val, args.out, args.device)
+    c, v, p = res["cleanup"], res["val"], res["val_plain"]
+    fmt = lambda m: (f"movable IoU {m['movable_iou']:.3f}, immovable {100 * m['immovable_accuracy']:.1f} %, "  # noqa: E731
+                     f"free space {100 * m['free_space_accuracy']:.1f} %")
+    print(f"{args.out}: {res['model']} with threshold {c['threshold']:g}, min blob area {c['min_area']} px")
+    print(f"  val, threshold 0.5: {fmt(p)}")
+    print(f"  val, fitted:        {fmt(v)}")
+    return 0
+
+
 def cmd_new_model(args) -> int:
     from scod_bench.models.template import write_template
 
@@ -73,6 +90,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     pr.add_argument("--quiet", action="store_true", help="no progress bar")
     pr.set_defaults(func=cmd_predict)
+
+    cb = sub.add_parser("calibrate", help="fit a mask threshold and minimum blob area on val (a checkpoint copy)",
+                        description="Predict the mask probabilities of CHECKPOINT's model on VAL once, score a grid "
+                                    "of probability thresholds x minimum connected-component areas with the "
+                                    "evaluator (mean of the three headline metrics) and write OUT: the same weights "
+                                    "with the chosen post-processing, which predict applies.")
+    cb.add_argument("--checkpoint", type=Path, required=True, help="a model.pt")
+    cb.add_argument("--val", type=Path, required=True, help="the validation split to fit on (never a test split)")
+    cb.add_argument("--out", type=Path, required=True, help="calibrated checkpoint to write")
+    cb.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
+    cb.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    cb.set_defaults(func=cmd_calibrate)
 
     nm = sub.add_parser("new-model", help="write a runnable model file, train config and README for a new architecture",
                         description="Write OUT/<name>.py (a MaskModel subclass with a Config and a recipe), "

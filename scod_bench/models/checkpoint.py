@@ -62,6 +62,10 @@ def load_model(name: str | None, checkpoint: str | Path | None, overrides: dict[
         raise ConfigError(f"checkpoint {checkpoint} is for model {ckpt['model']!r}, not --model {name!r}")
     model = build_model(ckpt["model"], {**ckpt["model_config"], **(overrides or {})})
     model.load_state_dict(ckpt["state_dict"])
+    if ckpt.get("postprocess"):  # fitted by scod-bench calibrate; predict applies it
+        from .calibrate import MaskCleanup
+
+        model.postprocess = MaskCleanup(**ckpt["postprocess"])
     return model, ckpt["model"]
 
 

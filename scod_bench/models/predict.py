@@ -1,6 +1,8 @@
 """Run a mask model over a split and write the evaluator's predictions file (needs torch).
 
-Masks are ``sigmoid(logits) > 0.5`` of the model's final full-resolution output;
+Masks are ``sigmoid(logits) > 0.5`` of the model's final full-resolution output (or the
+threshold and minimum blob area ``scod-bench calibrate`` fitted on ``val``, where the checkpoint
+has them);
 no ``outcome`` field is written, so the evaluator reads the outcome from the
 masks with its documented rule. With ``swap`` the model also runs on
 (obs2, obs1) and the file carries ``swapped`` for the order-swap score.
@@ -30,7 +32,8 @@ class PredictRequest:
 
 
 def predict_masks(model, a, b):
-    """B x 2 x H x W bool numpy masks: sigmoid(final logits) > 0.5 for inputs (a, b)."""
+    """B x 2 x H x W bool numpy masks: sigmoid(final logits) > 0.5 for inputs (a, b), or the model's
+    fitted ``postprocess`` (``calibrate.MaskCleanup``) where its checkpoint has one."""
     import torch
 
     from .base import final_logits
@@ -38,7 +41,11 @@ def predict_masks(model, a, b):
 
     with autocast_for(a.device):
         logits = final_logits(model(a, b))
-    return (torch.sigmoid(logits.float()) > 0.5).cpu().numpy()
+    probs = torch.sigmoid(logits.float())
+    cleanup = getattr(model, "postprocess", None)
+    if cleanup is not None:
+        return cleanup.apply(probs.cpu().numpy())
+    return (probs > 0.5).cpu().numpy()
 
 
 

@@ -1,0 +1,117 @@
+"""Mask post-processing fitted on ``val`` (``scod-bench calibrate``): threshold and minimum blob area.
+
+A learned mask model outputs per-pixel logits; ``predict`` turns them into masks with
+``sigmoid > 0.5``, and the evaluator reads the outcome from the masks' coverage. A few spurious
+pixels then turn free space into "moved". ``MaskCleanup`` replaces the fixed 0.5 with a fitted
+probability threshold and drops 8-connected components smaller than ``min_area`` pixels (OpenCV),
+each mask on its own. ``calibrate`` predicts the probabilities on ``val`` once, scores every grid
+point with the evaluator (mean of the three headline metrics, as naive subtraction's τ is chosen)
+and writes a copy of the checkpoint with the chosen cleanup under ``"postprocess"``; ``load_model``
+attaches it to the model and ``predict`` applies it. The weights are not touched.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+THRESHOLDS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+MIN_AREAS = (0, 4, 8, 16, 32, 64, 96, 128, 192)
+"""The grid searched on ``val`` (probability threshold x minimum component area in pixels)."""
+
+
+@dataclass(frozen=True)
+class MaskCleanup:
+    """``probability > threshold``, then connected components (8-connectivity) below ``min_area`` px removed."""
+
+    threshold: float = 0.5
+    min_area: int = 0
+
+    def apply(self, probs: np.ndarray) -> np.ndarray:
+        """(..., H, W) float probabilities -> (..., H, W) bool masks."""
+        import cv2
+
+        masks = probs > self.threshold
+        if self.min_area <= 1:
+            return masks
+        flat = masks.reshape(-1, *masks.shape[-2:])
+        for k in range(len(flat)):
+            n, labels, stats, _ = cv2.connectedComponentsWithStats(flat[k].astype(np.uint8), connectivity=8)
+            small = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] < self.min_area) + 1
+            if len(small):
+                flat[k][np.isin(labels, small)] = False
+        return flat.reshape(masks.shape)
+
+
+def _probabilities(model, data: Path, device: str, batch_size: int = 16) -> tuple[list[str], np.ndarray]:
+    """ids and float32 (n, 2, H, W) sigmoid probabilities of ``model`` on the split in ``data``."""
+    import torch
+
+    from scod_bench.data.torch_dataset import SCODDataset
+
+    from .base import final_logits
+    from .checkpoint import autocast_for
+
+    ds = SCODDataset(data)
+    model = model.to(device).eval()
+    ids, out = [], []
+    with torch.no_grad():
+        for start in range(0, len(ds), batch_size):
+            items = [ds[i] for i in range(start, min(start + batch_size, len(ds)))]
+            a = torch.stack([it["obs1"] for it in items]).to(device)
+            b = torch.stack([it["obs2"] for it in items]).to(device)
+            with autocast_for(a.device):
+                logits = final_logits(model(a, b))
+            out.append(torch.sigmoid(logits.float()).cpu().numpy())
+            ids += [it["id"] for it in items]
+    return ids, np.concatenate(out)
+
+
+def _score(ids: list[str], masks: np.ndarray, data: Path) -> dict[str, Any]:
+    from scod_bench.evaluation.evaluate import EvalConfig, evaluate
+    from scod_bench.evaluation.predictions import PredictionWriter
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "val.jsonl"
+        with PredictionWriter(path) as w:
+            for i, tid in enumerate(ids):
+                w.add(tid, masks[i, 0], masks[i, 1])
+        report = evaluate(path, data, EvalConfig(verify_files=False))
+    return {k: m["value"] for k, m in report["metrics"].items()}
+
+
+def _objective(m: dict[str, Any]) -> float:
+    return sum(m[k] or 0.0 for k in ("movable_iou", "immovable_accuracy", "free_space_accuracy")) / 3
+
+
+def fit_cleanup(model, val: Path, device: str = "cpu") -> tuple[MaskCleanup, dict[str, Any], dict[str, Any]]:
+    """(best cleanup, its val metrics, the val metrics of the plain 0.5 threshold) over the grid."""
+    ids, probs = _probabilities(model, val, device)
+    plain = _score(ids, probs > 0.5, val)
+    best = (_objective(plain), MaskCleanup(), plain)
+    for t in THRESHOLDS:
+        for a in MIN_AREAS:
+            c = MaskCleanup(t, a)
+            m = _score(ids, c.apply(probs), val)
+            if _objective(m) > best[0] + 1e-12:
+                best = (_objective(m), c, m)
+    return best[1], best[2], plain
+
+
+def calibrate_checkpoint(checkpoint: Path, val: Path, out: Path, device: str = "cpu") -> dict[str, Any]:
+    """Fit the cleanup of ``checkpoint``'s model on ``val`` and write ``out`` (same weights + ``postprocess``)."""
+    from .checkpoint import flush_denormals, load_checkpoint, load_model, save_atomic
+
+    model, name = load_model(None, checkpoint)
+    with flush_denormals(device == "cpu"):
+        cleanup, metrics, plain = fit_cleanup(model, val, device)
+    ckpt = load_checkpoint(checkpoint)
+    ckpt["postprocess"] = dataclasses.asdict(cleanup)
+    ckpt["postprocess_fitted_on"] = str(val)
+    save_atomic(ckpt, out)
+    return {"model": name, "cleanup": dataclasses.asdict(cleanup), "val": metrics, "val_plain": plain}
