@@ -24,7 +24,17 @@ import numpy as np
 
 from scod_bench.core.tuples import OUTCOMES
 
-from .evaluate import FACTORS, EvalConfig, EvaluationError, _headline, evaluate_with_scores, load_ground_truth, size_bins
+from .evaluate import (
+    FACTORS,
+    EvalConfig,
+    EvaluationError,
+    _headline,
+    load_ground_truth,
+    moved_sizes,
+    score_predictions,
+    size_bins,
+    tuple_scores,
+)
 from .tuple_scores import TupleScores
 from .metrics import DIFFERENT, IDENTICAL, MOVED, BootstrapConfig, StratifiedBootstrap
 
@@ -110,10 +120,11 @@ def compare_methods(paths: list[str | Path], data: str | Path, names: list[str] 
         raise EvaluationError("compare needs at least two predictions files (the first is the reference)")
     names = _check_names(list(names) if names else [Path(p).stem for p in paths], len(paths))
     gt = load_ground_truth(data, cfg.eval.verify_files)
+    sizes = moved_sizes(gt)
     scored = []
     for path in paths:
-        report, scores = evaluate_with_scores(path, gt, cfg.eval)
-        scored.append((str(path), report["predictions"]["sha256"], scores))
+        s, sha = score_predictions(path, gt, cfg.eval)
+        scored.append((str(path), sha, tuple_scores(gt, s, sizes)))
     dataset = {"name": gt.manifest.get("dataset"), "version": gt.manifest.get("version"),
                "split": gt.manifest.get("split"), "size": len(gt.ids), "manifest_sha256": gt.manifest_sha256}
     return compare_scores(names, scored, dataset, cfg)

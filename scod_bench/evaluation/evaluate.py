@@ -288,10 +288,15 @@ def evaluate_with_scores(predictions: str | Path, data: str | Path | GroundTruth
         "confusion": {"rows": "truth", "columns": "prediction", "labels": list(OUTCOMES),
                       "matrix": confusion(gt.truth, s.pred).tolist()},
         "breakdown": _breakdowns(gt, s, sizes),
-    }, TupleScores(ids=list(gt.ids), truth=gt.truth.copy(), pred=s.pred.copy(), pair_iou=s.pair_iou.copy(),
-                   swap_iou=s.swap_iou.copy() if s.with_swap else np.full(s.n, np.nan),
-                   swap_same=s.swap_same.copy() if s.with_swap else np.full(s.n, np.nan),
-                   factors={f: list(gt.factors[f]) for f in FACTORS}, moved_size=sizes)
+    }, tuple_scores(gt, s, sizes)
+
+
+def tuple_scores(gt: GroundTruth, s: _Scores, sizes: np.ndarray) -> TupleScores:
+    """The per-tuple results of ``score_predictions`` with the split's truth, factors and moved sizes."""
+    return TupleScores(ids=list(gt.ids), truth=gt.truth.copy(), pred=s.pred.copy(), pair_iou=s.pair_iou.copy(),
+                       swap_iou=s.swap_iou.copy() if s.with_swap else np.full(s.n, np.nan),
+                       swap_same=s.swap_same.copy() if s.with_swap else np.full(s.n, np.nan),
+                       factors={f: list(gt.factors[f]) for f in FACTORS}, moved_size=sizes)
 
 
 def _fmt(metric: dict[str, Any], pct: bool) -> tuple[str, str]:

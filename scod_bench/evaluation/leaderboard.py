@@ -266,7 +266,7 @@ def significance_marks(doc: dict[str, Any], base: Path | None, alpha: float = 0.
     ``{id(entry): {"vs": name, "delta", "ci", "p", "p_holm", "significant", "command"}}``."""
     if base is None:
         return {}
-    from .compare import CompareConfig, compare_scores
+    from .compare import CompareConfig, compare_scores, holm
     from .metrics import BootstrapConfig
 
     cfg = CompareConfig(BootstrapConfig(resamples=MARK_RESAMPLES))
@@ -276,7 +276,7 @@ def significance_marks(doc: dict[str, Any], base: Path | None, alpha: float = 0.
         for e in sorted((e for e in entries if e["kind"] == "evaluated" and e.get("scores")), key=lambda e: e["date"]):
             try:
                 rows.append((e, entry_scores(e, base)))
-            except (LeaderboardError, ScodError):
+            except ScodError:  # missing or altered scores file: no mark
                 continue
         best, made = None, []
         for e, sc in rows:
@@ -293,8 +293,6 @@ def significance_marks(doc: dict[str, Any], base: Path | None, alpha: float = 0.
             v = e["metrics"]["movable_iou"]["value"]
             if v is not None and (best is None or v > best[0]["metrics"]["movable_iou"]["value"]):
                 best = (e, sc)
-        from .compare import holm
-
         for (e, mark), adj in zip(made, holm([m["p"] for _, m in made])):
             marks[id(e)] = dict(mark, p_holm=adj, significant=bool(adj < alpha and mark["delta"] > 0),
                                 comparisons=len(made))
