@@ -59,10 +59,12 @@ def test_committed_leaderboard_validates_and_holds_the_paper_rows():
     assert all("not reproduced here" in e["notes"] for e in reported)
 
 
-def test_committed_renderings_are_up_to_date():
-    doc = load(REPO / "leaderboard" / "leaderboard.json")
-    assert (REPO / "leaderboard" / "README.md").read_text() == render(doc, "md", base=REPO / "leaderboard")
-    assert (REPO / "leaderboard" / "index.html").read_text() == render(doc, "html", base=REPO / "leaderboard")
+def test_committed_renderings_are_up_to_date(monkeypatch):
+    monkeypatch.chdir(REPO)  # rendered by `scod-bench leaderboard --leaderboard leaderboard/leaderboard.json` here
+    path = Path("leaderboard/leaderboard.json")
+    doc = load(path)
+    assert (REPO / "leaderboard" / "README.md").read_text() == render(doc, "md", path=path)
+    assert (REPO / "leaderboard" / "index.html").read_text() == render(doc, "html", path=path)
 
 
 def test_repo_schema_is_the_packaged_schema():
@@ -219,10 +221,11 @@ def test_a_significantly_better_later_entry_is_marked_and_a_copy_is_not(preds, g
     submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
     submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
     doc = load(lb)
-    md = render_markdown(doc, base=tmp_path)
+    md = render_markdown(doc, path=lb)
+    assert f'scod-bench compare --leaderboard {lb} --split test-id --size mini "empty masks" "oracle"' in md
     assert "| oracle ▲ |" in md.replace("[oracle](https://example.org/code) ▲", "oracle ▲")
     assert "- ▲ oracle: Δ movable IoU +1.000" in md and "vs empty masks (the best before it)" in md
-    page = render_html(doc, base=tmp_path)
+    page = render_html(doc, path=lb)
     assert 'class="mark" href="#t-test-id-mini-4-tuples-cmp-0"' in page and 'id="t-test-id-mini-4-tuples-cmp-0"' in page
     assert "▲" not in render_markdown(doc).split("\n", 4)[-1]  # no scores folder given: no marks
 
@@ -231,13 +234,13 @@ def test_a_significantly_better_later_entry_is_marked_and_a_copy_is_not(preds, g
     doc2 = load(lb2)
     doc2["entries"].append(dict(copy.deepcopy(doc2["entries"][-1]), date="2030-01-01T00:00:00+00:00",
                                 method=dict(doc2["entries"][-1]["method"], name="oracle again")))
-    assert "▲" not in render_markdown(doc2, base=lb2.parent).split("\n", 4)[-1]
+    assert "▲" not in render_markdown(doc2, path=lb2).split("\n", 4)[-1]
 
 
 def test_html_has_a_split_selector_a_chart_per_split_and_test_id_first(preds, generated_split, tmp_path):
     lb = tmp_path / "lb.json"
     submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
-    page = render_html(load(lb), base=tmp_path)
+    page = render_html(load(lb), path=lb)
     assert '<select id="split-select">' in page
     sections = [s.split('"')[0] for s in page.split('<section id="')[1:]]
     assert sections[0] == "t-test-id-mini-4-tuples" and "t-test-gen" in sections

@@ -47,7 +47,7 @@ def cmd_leaderboard(args) -> int:
     from scod_bench.core.atomic import write_atomic
     from scod_bench.evaluation.leaderboard import load, render
 
-    text = render(load(args.leaderboard), args.format, args.sort, base=Path(args.leaderboard).parent)
+    text = render(load(args.leaderboard), args.format, args.sort, path=Path(args.leaderboard))
     if args.out:
         write_atomic(args.out, text)
         print(f"wrote {args.out}")

@@ -260,12 +260,14 @@ MARK_RESAMPLES = 2000
 """Paired-bootstrap resamples behind the rendered significance marks (fixed seed: the marks are reproducible)."""
 
 
-def significance_marks(doc: dict[str, Any], base: Path | None, alpha: float = 0.05) -> dict[int, dict[str, Any]]:
+def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.05) -> dict[int, dict[str, Any]]:
     """Per table, each evaluated entry with per-tuple scores is compared (movable IoU, paired bootstrap)
-    with the best entry before it by date; Holm's correction over that table's comparisons. Returns
-    ``{id(entry): {"vs": name, "delta", "ci", "p", "p_holm", "significant", "command"}}``."""
-    if base is None:
+    with the best entry before it by date; Holm's correction over that table's comparisons. ``path``: the
+    leaderboard file (its scores lie under its folder; the reproducing ``command`` names it as given).
+    Returns ``{id(entry): {"vs": name, "delta", "ci", "p", "p_holm", "significant", "command"}}``."""
+    if path is None:
         return {}
+    base = Path(path).parent
     from .compare import CompareConfig, compare_scores, holm
     from .metrics import BootstrapConfig
 
@@ -287,7 +289,7 @@ def significance_marks(doc: dict[str, Any], base: Path | None, alpha: float = 0.
                 if m is not None:
                     d = e["dataset"]
                     made.append((e, {"vs": best[0]["method"]["name"], "delta": m["delta"], "ci": m["ci"], "p": m["p"],
-                                     "command": f"scod-bench compare --leaderboard LEADERBOARD --split {d['split']} "
+                                     "command": f"scod-bench compare --leaderboard {path} --split {d['split']} "
                                                 f"--size {d['size_name'] or d['size']} "
                                                 f"\"{best[0]['method']['name']}\" \"{e['method']['name']}\""}))
             v = e["metrics"]["movable_iou"]["value"]
@@ -366,12 +368,12 @@ def _mark_text(mark: dict[str, Any]) -> str:
             f"{mark['comparisons']} comparison(s) {mark['p_holm']:.4f}")
 
 
-def render_markdown(doc: dict[str, Any], sort: str = "movable_iou", base: Path | None = None) -> str:
-    """Markdown tables; with ``base`` (the leaderboard's folder, where ``scores/`` is) entries significantly
+def render_markdown(doc: dict[str, Any], sort: str = "movable_iou", path: Path | None = None) -> str:
+    """Markdown tables; with ``path`` (the leaderboard file, its ``scores/`` beside it) entries significantly
     better than the best before them are marked ▲ and their comparison is listed under the table."""
     if sort not in HEADLINE:
         raise LeaderboardError(f"--sort must be one of {', '.join(HEADLINE)}, got {sort!r}")
-    marks = significance_marks(doc, base)
+    marks = significance_marks(doc, path)
     out = [f"# scod-bench leaderboard ({_md_text(doc['dataset'])} {_md_text(doc['version'])})", "",
            "Written by `scod-bench leaderboard` from `leaderboard.json`; every evaluated row was scored by "
            "`scod-bench submit`. Values with 95 % bootstrap CIs; sorted by "
@@ -461,12 +463,12 @@ def _chart_svg(entries: list[dict[str, Any]]) -> str:
     return "".join(parts)
 
 
-def render_html(doc: dict[str, Any], base: Path | None = None) -> str:
+def render_html(doc: dict[str, Any], path: Path | None = None) -> str:
     """Static page, no external resources; every text value escaped. A selector jumps to a split's section;
     each section has a chart of movable IoU with CIs and a table (click a metric header to sort); with
-    ``base`` (the leaderboard's folder), significance marks link to their comparison."""
+    ``path`` (the leaderboard file, its ``scores/`` beside it), significance marks link to their comparison."""
     esc = html.escape
-    marks = significance_marks(doc, base)
+    marks = significance_marks(doc, path)
     tables = _tables(doc)
     options = "".join(f'<option value="{_anchor(t)}">{esc(t)}</option>' for t in tables)
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
@@ -512,12 +514,12 @@ def render_html(doc: dict[str, Any], base: Path | None = None) -> str:
     return "\n".join(parts) + "\n"
 
 
-def render(doc: dict[str, Any], fmt: str, sort: str = "movable_iou", base: Path | None = None) -> str:
-    """``doc`` as md, html or json; ``base``: the leaderboard file's folder (its ``scores/``) for the marks."""
+def render(doc: dict[str, Any], fmt: str, sort: str = "movable_iou", path: Path | None = None) -> str:
+    """``doc`` as md, html or json; ``path``: the leaderboard file (its ``scores/`` beside it) for the marks."""
     if fmt == "md":
-        return render_markdown(doc, sort, base)
+        return render_markdown(doc, sort, path)
     if fmt == "html":
-        return render_html(doc, base)
+        return render_html(doc, path)
     if fmt == "json":
         return json.dumps(doc, indent=1) + "\n"
     raise LeaderboardError(f"--format must be md, html or json, got {fmt!r}")

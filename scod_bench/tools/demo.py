@@ -295,8 +295,8 @@ class Demo:
             submit(sub, path)
             added += 1
         doc = load(path)
-        write_atomic(d / "README.md", render(doc, "md", base=path.parent))
-        write_atomic(d / "index.html", render(doc, "html", base=path.parent))
+        write_atomic(d / "README.md", render(doc, "md", path=path))
+        write_atomic(d / "index.html", render(doc, "html", path=path))
         self.summary["files"]["leaderboard"] = {"json": str(path), "markdown": str(d / "README.md"),
                                                 "html": str(d / "index.html")}
         return added == 0
