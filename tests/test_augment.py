@@ -2,9 +2,10 @@
 
 import pytest
 import torch
+import torch.nn.functional as F
 
 from scod_bench.core.errors import ConfigError
-from scod_bench.models.augment import Augment, soft_dice_loss
+from scod_bench.models.augment import Augment, presence_loss, soft_dice_loss
 from scod_bench.models.diff_unet import DiffUNet
 from scod_bench.models.train import make_train_config
 
@@ -74,9 +75,33 @@ def test_soft_dice_rewards_finding_a_small_object():
     assert soft_dice_loss(found, masks) < 0.05 < 0.9 < soft_dice_loss(missed, masks)
 
 
+def test_presence_term_is_pushed_by_a_spurious_blob_on_an_empty_target_and_by_a_missed_object():
+    empty = torch.zeros(1, 1, 64, 64)
+    blob = torch.full_like(empty, -8.0)
+    blob[..., 10:20, 10:20] = 4.0  # 100 spurious px on an identical pair
+    clean = torch.full_like(empty, -8.0)
+    assert presence_loss(clean, empty) < 0.01 < 1.0 < presence_loss(blob, empty)
+    # per-pixel BCE barely sees the same blob: it is 2.4 % of the image
+    assert F.binary_cross_entropy_with_logits(blob, empty) < 0.2
+    obj = torch.zeros_like(empty)
+    obj[..., 30:34, 30:34] = 1
+    assert presence_loss(clean, obj) > 5.0 > 0.01 > presence_loss(torch.where(obj > 0, 8.0, -8.0), obj)
+
+
+def test_presence_gradient_lowers_only_the_most_confident_pixels_of_an_empty_mask():
+    logits = torch.full((1, 1, 16, 16), -8.0)
+    logits[0, 0, 0, :6] = torch.tensor([5.0, 4.0, 3.0, 2.0, 1.0, 0.5])
+    logits.requires_grad_(True)
+    presence_loss(logits, torch.zeros(1, 1, 16, 16), topk=4).backward()
+    g = logits.grad[0, 0]
+    assert (g[0, :4] > 0).all() and g.abs().sum() == g[0, :4].abs().sum()
+
+
 def test_out_of_range_recipe_options_are_refused():
     with pytest.raises(ConfigError, match="zoom_out"):
         make_train_config(DiffUNet, {"zoom_out": 3.0})
+    with pytest.raises(ConfigError, match="presence_topk"):
+        make_train_config(DiffUNet, {"presence_weight": 1.0, "presence_topk": 0})
     with pytest.raises(ConfigError, match="photometric"):
         make_train_config(DiffUNet, {"photometric": -0.1})
 

@@ -133,3 +133,17 @@ def soft_dice_loss(logits: torch.Tensor, masks: torch.Tensor, smooth: float = 1.
     inter = (p * masks).sum((2, 3))
     total = p.sum((2, 3)) + masks.sum((2, 3))
     return (1 - (2 * inter + smooth) / (total + smooth)).mean()
+
+
+def presence_loss(logits: torch.Tensor, masks: torch.Tensor, topk: int = 4) -> torch.Tensor:
+    """Image-level BCE of each mask's ``topk`` largest logits against "this target mask is non-empty".
+
+    ``logits``: B x C x H x W, ``masks``: B x C x H x W in {0, 1}; mean over samples, channels and the k
+    logits. It is the evaluator's outcome rule in loss form: a pair is read as *identical* only when its
+    masks cover under 3.3 px of a 128^2 image, so on an empty target the k most confident pixels are pushed
+    below 0.5 (a 100-px spurious blob costs per-pixel BCE under 1 % of the image, and its soft-Dice
+    gradient vanishes as the blob grows), and on a non-empty one they are pushed above it."""
+    b, c = logits.shape[:2]
+    top = logits.reshape(b, c, -1).topk(topk, dim=2).values
+    present = (masks.reshape(b, c, -1).amax(2) > 0.5).to(top.dtype)
+    return F.binary_cross_entropy_with_logits(top, present[:, :, None].expand_as(top))

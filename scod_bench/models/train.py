@@ -78,6 +78,12 @@ class TrainConfig:
     dice_weight: float = 0.0
     """Weight of a soft-Dice term on the final logits added to the model's loss (small objects weigh as much
     as large ones); 0 disables."""
+    presence_weight: float = 0.0
+    """Weight of an image-level presence term on the final logits (``augment.presence_loss``: the
+    ``presence_topk`` most confident pixels of each mask against whether its target is non-empty), aimed at
+    spurious blobs on identical pairs; 0 disables."""
+    presence_topk: int = 4
+    """Pixels per mask the presence term reads (4: just above the evaluator's 3.3-px identical floor)."""
 
     def augment(self):
         from .augment import Augment
@@ -125,8 +131,9 @@ def make_train_config(model_cls: type, overrides: dict[str, Any]) -> TrainConfig
     if cfg.steps < 1 or cfg.batch_size < 1 or cfg.checkpoint_every < 1:
         raise ConfigError("steps, batch_size and checkpoint_every must be >= 1")
     if not (0 <= cfg.photometric <= 1 and 0 <= cfg.zoom_out <= 1.5 and 0 <= cfg.zoom_prob <= 1
-            and cfg.dice_weight >= 0):
-        raise ConfigError("need 0 <= photometric <= 1, 0 <= zoom_out <= 1.5, 0 <= zoom_prob <= 1, dice_weight >= 0")
+            and cfg.dice_weight >= 0 and cfg.presence_weight >= 0 and cfg.presence_topk >= 1):
+        raise ConfigError("need 0 <= photometric <= 1, 0 <= zoom_out <= 1.5, 0 <= zoom_prob <= 1, dice_weight >= 0, "
+                          "presence_weight >= 0, presence_topk >= 1")
     return cfg
 
 
@@ -242,7 +249,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
 
     from scod_bench.data.torch_dataset import SCODDataset
 
-    from .augment import soft_dice_loss
+    from .augment import presence_loss, soft_dice_loss
     from .base import final_logits
 
     out = Path(req.out)
@@ -284,6 +291,9 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
             loss = model.loss(outputs, masks)
             if tcfg.dice_weight:
                 loss = loss + tcfg.dice_weight * soft_dice_loss(final_logits(outputs).float(), masks)
+            if tcfg.presence_weight:
+                loss = loss + tcfg.presence_weight * presence_loss(final_logits(outputs).float(), masks,
+                                                                   tcfg.presence_topk)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if tcfg.grad_clip:
