@@ -1,5 +1,6 @@
 """Mask-model API and baselines: shapes, learning, checkpoints, user models, predict -> evaluate, resume."""
 
+import hashlib
 import json
 import subprocess
 import sys
@@ -141,6 +142,24 @@ def _config(tmp_path):
 def _train_cmd(data, out, cfg, *extra):
     return [sys.executable, "-m", "scod_bench.cli", "train", "--model", "raft-small", "--data", str(data),
             "--config", str(cfg), "--out", str(out), "--quiet", *extra]
+
+
+def test_init_starts_a_run_from_the_given_weights_and_records_them(tmp_path, generated_split):
+    from scod_bench.core.errors import ConfigError
+
+    over = {"steps": 1, "batch_size": 2, "lr": 0.0, "weight_decay": 0.0}
+    torch.manual_seed(5)
+    start = build_model("diff-unet-small")
+    torch.save(model_checkpoint("diff-unet-small", start, 0), tmp_path / "start.pt")
+    train(TrainRequest("diff-unet-small", generated_split, tmp_path / "ft", train_overrides=over,
+                       init=tmp_path / "start.pt"), progress=False)
+    tuned = torch.load(tmp_path / "ft" / "model.pt", weights_only=True)["state_dict"]
+    assert all(torch.equal(tuned[k], v) for k, v in start.state_dict().items())  # lr 0: the init weights, not seed 0's
+    run = json.loads((tmp_path / "ft" / "run.json").read_text())
+    assert run["init"]["sha256"] == hashlib.sha256((tmp_path / "start.pt").read_bytes()).hexdigest()
+    with pytest.raises(ConfigError, match="use the same --model"):
+        train(TrainRequest("diff-unet", generated_split, tmp_path / "other", train_overrides=over,
+                           init=tmp_path / "start.pt"), progress=False)
 
 
 def test_a_killed_training_resumes_from_its_last_checkpoint_to_the_same_weights(tmp_path, generated_split):

@@ -13,7 +13,8 @@ def cmd_train(args) -> int:
     for key in ("steps", "batch_size"):
         if getattr(args, key) is not None:
             train_over[key] = getattr(args, key)
-    req = TrainRequest(args.model, args.data, args.out, args.val, model_over, train_over, args.device, args.resume)
+    req = TrainRequest(args.model, args.data, args.out, args.val, model_over, train_over, args.device, args.resume,
+                       args.init)
     res = train(req, progress=not args.quiet)
     val = res["val"] or {}
     summary = ", ".join(f"{k} {v:.3f}" for k, v in val.items() if isinstance(v, float))
@@ -74,6 +75,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--out", type=Path, required=True, help="run directory")
     tr.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    tr.add_argument("--init", type=Path, default=None, metavar="CKPT",
+                    help="fine-tune: start from these weights (a checkpoint of the same model and config)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
     tr.set_defaults(func=cmd_train)
 

@@ -17,6 +17,7 @@ batches as an uninterrupted one.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -101,6 +102,8 @@ class TrainRequest:
     train_overrides: dict[str, Any] = field(default_factory=dict)
     device: str = "cpu"
     resume: bool = False
+    init: Path | None = None
+    """Start from these weights (a checkpoint of the same model and config) instead of the seed's."""
 
 
 def read_config_file(path: Path | None) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -199,12 +202,27 @@ def validate(model, val_dir: Path, device: str, batch: int) -> dict[str, Any]:
     return {k: m["value"] for k, m in report["metrics"].items()}
 
 
+def _load_init(req: TrainRequest, model) -> None:
+    """Copy the weights of ``req.init`` into ``model``; refuse another model or config."""
+    from .checkpoint import load_checkpoint
+
+    ckpt = load_checkpoint(req.init)
+    if ckpt["model"] != req.model or ckpt["model_config"] != dataclasses.asdict(model.cfg):
+        raise ConfigError(f"--init {req.init} holds {ckpt['model']} with config {ckpt['model_config']}; this run "
+                          f"builds {req.model} with {dataclasses.asdict(model.cfg)} (use the same --model and "
+                          "model config)")
+    model.load_state_dict(ckpt["state_dict"])
+
+
 def _run_record(req: TrainRequest, model, tcfg: TrainConfig) -> dict[str, Any]:
     from scod_bench.core.versions import software_versions
 
-    return {"model": req.model, "model_config": dataclasses.asdict(model.cfg), "train": dataclasses.asdict(tcfg),
-            "data": str(req.data), "val": None if req.val is None else str(req.val),
-            "parameters": sum(p.numel() for p in model.parameters())}, software_versions()
+    rec = {"model": req.model, "model_config": dataclasses.asdict(model.cfg), "train": dataclasses.asdict(tcfg),
+           "data": str(req.data), "val": None if req.val is None else str(req.val),
+           "parameters": sum(p.numel() for p in model.parameters())}
+    if req.init is not None:
+        rec["init"] = {"path": str(req.init), "sha256": hashlib.sha256(Path(req.init).read_bytes()).hexdigest()}
+    return rec, software_versions()
 
 
 def _checkpoints(out: Path) -> list[Path]:
@@ -237,6 +255,8 @@ def train(req: TrainRequest, progress: bool = True) -> dict[str, Any]:
     tcfg = make_train_config(cls, req.train_overrides)
     torch.manual_seed(tcfg.seed)  # the initial weights depend on the seed only
     model = cls(make_config(cls, preset, req.model_overrides)).to(req.device)
+    if req.init is not None:
+        _load_init(req, model)
     if tcfg.threads:
         torch.set_num_threads(tcfg.threads)
     with flush_denormals(req.device == "cpu"):
