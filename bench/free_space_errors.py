@@ -27,9 +27,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scod_bench.core.tuples import OUTCOMES  # noqa: E402
 from scod_bench.data.torch_dataset import SCODDataset  # noqa: E402
-from scod_bench.evaluation.metrics import OutcomeRule  # noqa: E402
+from scod_bench.evaluation.metrics import IDENTICAL, OutcomeRule  # noqa: E402
 from scod_bench.evaluation.predictions import PredictionReader  # noqa: E402
 
 DIFF_THRESHOLD = 0.02
@@ -45,7 +44,7 @@ def changed_regions(split_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for i in range(len(ds)):
         item = ds[i]
-        if OUTCOMES[int(item["outcome"])] != "identical":
+        if int(item["outcome"]) != IDENTICAL:
             continue
         changed = ((item["obs1"] - item["obs2"]).abs().amax(0).numpy() > DIFF_THRESHOLD)
         out[item["id"]] = (changed, cv2.dilate(changed.astype(np.uint8), kernel).astype(bool))
@@ -63,7 +62,7 @@ def summarize(pred_path: Path, regions: dict[str, tuple[np.ndarray, np.ndarray]]
             continue
         union = p.pair.mask1 | p.pair.mask2
         cov = (p.pair.mask1.sum() / pixels, p.pair.mask2.sum() / pixels)
-        identical += rule.classify(*cov) == OUTCOMES.index("identical")
+        identical += rule.classify(*cov) == IDENTICAL
         sizes.append(int(union.sum()))
         changed, close = regions[p.id]
         inside += int((union & changed).sum())
