@@ -64,7 +64,7 @@ def test_colour_temperature_runs_from_warm_to_cool():
 
 def test_only_train_dr_randomizes_and_its_ranges_are_the_specs():
     specs = {n: load_spec(n) for n in list_splits("v1")}
-    assert [n for n, s in specs.items() if s.randomization is not None] == ["train-dr"]
+    assert [n for n, s in specs.items() if s.randomization is not None] == ["train-dr", "train-dr-drift"]
     dr, train = specs["train-dr"], specs["train"]
     assert dr.randomization == Randomization()  # the JSON spells out the documented defaults
     assert (dr.scene_families, dr.object_set, dr.layout_seeds, dr.sizes) == (
@@ -81,6 +81,8 @@ def test_generated_train_dr_tuples_vary_their_view_and_look(tmp_path):
     t = pq.read_table(next((out / "data").glob("*.parquet"))).to_pydict()
     assert all(35.0 <= f <= 60.0 for f in t["fov_deg"]) and len(set(t["fov_deg"])) == 3
     assert set(t["palette"]) == {"randomized"}
+    ident = t["outcome"].index(0)  # without a base drift, free space is one frame shown twice
+    assert t["obs1"][ident] == t["obs2"][ident]
     assert json.loads((out / "manifest.json").read_text())["split"] == "train-dr"
 
 

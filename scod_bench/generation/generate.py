@@ -78,7 +78,7 @@ def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = Fal
         seed = plan.attempt_seed(spec, attempt)
         try:
             if spec.kind == "procedural":
-                t = run_procedural_tuple(session, layout, seed, cfg, outcome=plan.target)
+                t = run_procedural_tuple(session, layout, seed, cfg, outcome=plan.target, drift=spec.base_drift)
             else:
                 t = run_sc_experiment(session, layout, seed, cfg, record=record, want=want)
         except SamplingError:

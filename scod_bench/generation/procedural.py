@@ -2,11 +2,12 @@
 
 From a start with a few objects in view (obs1):
 
-* ``identical`` - the same observation twice, masks all zeros;
+* ``identical`` - the same observation twice, masks all zeros (with a ``BaseDrift``: the second
+  view rendered from the base pose drifted as an SC-experiment's two orders leave it);
 * ``different`` - the robot is moved or turned (base or arm), masks all ones;
 * ``moved`` - 1-3 visible movable objects are displaced and rotated, then the
   scene settles; masks are the segmentation of every object that really moved
-  (decided by the same labeller as SC-experiments).
+  (decided by the same labeller as SC-experiments); with a ``BaseDrift`` the base drifts too.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from scod_bench.sim.session import SimSession
 from scod_bench.sim.start import REACH, base_pose_free, sample_start
 from scod_bench.sim.state import StartState
 
+from .base_drift import BaseDrift
 from .experiment import GENERATOR_VERSION, ExperimentConfig, scene_meta
 from .label import changed_fraction, label_outcome
 
@@ -111,11 +113,24 @@ def _moved_objects(rng, start: StartState, visible: list[str], pcfg: ProceduralC
     return replace(start, objects=tuple(out), info={"displaced": sorted(names)})
 
 
+def _drifted(start: StartState, drift: BaseDrift, rng) -> StartState:
+    """``start`` with its base pose shifted by one draw of ``drift``; the draw is kept in ``info``."""
+    dx, dy, dyaw = drift.draw(rng)
+    x, y, yaw = start.base
+    info = {**start.info, "base_drift": [round(dx, 7), round(dy, 7), round(dyaw, 7)]}
+    return replace(start, base=(x + dx, y + dy, yaw + dyaw), info=info)
+
+
 def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg: ExperimentConfig = ExperimentConfig(),
-                         pcfg: ProceduralConfig = ProceduralConfig(), outcome: str | None = None) -> SCTuple:
-    """One procedural training tuple; ``outcome`` forces the kind, else it is drawn uniformly."""
+                         pcfg: ProceduralConfig = ProceduralConfig(), outcome: str | None = None,
+                         drift: BaseDrift | None = None) -> SCTuple:
+    """One procedural training tuple; ``outcome`` forces the kind, else it is drawn uniformly.
+
+    ``drift``: render the second view of identical and moved tuples from a drifted base pose
+    (drawn from its own stream, so every other choice is the one made without it)."""
     session.load(layout)
     rng = rng_for("procedural", seed)
+    drift_rng = rng_for("base-drift", seed)
     if outcome is None:
         outcome = OUTCOMES[int(rng.integers(3))]
     if outcome not in OUTCOMES:
@@ -127,8 +142,12 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
         s1, f1 = session.world_state(), session.capture()
         seg_ids = session.segmentation_ids()
         visible = [n for n, sid in seg_ids.items() if int((f1.seg == sid).sum()) >= 30]
-        if outcome == "identical":
+        if outcome == "identical" and drift is None:
             s2, f2, second = s1, f1, start
+        elif outcome == "identical":
+            second = _drifted(start, drift, drift_rng)
+            session.set_start(second, cfg.settle)
+            s2, f2 = session.world_state(), session.capture()
         elif outcome == "different":
             second = _moved_robot(rng, layout, start, pcfg)
             session.set_start(second, cfg.settle)
@@ -137,6 +156,8 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
             if not visible:
                 continue
             second = _moved_objects(rng, start, visible, pcfg, layout)
+            if drift is not None:
+                second = _drifted(second, drift, drift_rng)
             session.set_start(second, cfg.settle)
             s2, f2 = session.world_state(), session.capture()
         frac = changed_fraction(f1.rgb, f2.rgb, cfg.label.pixel_delta)

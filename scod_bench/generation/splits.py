@@ -26,6 +26,8 @@ from scod_bench.core.spec_paths import RELEASE_FILE, splits_dir  # noqa: F401  (
 from scod_bench.core.tuples import OUTCOMES
 from scod_bench.sim.randomize import Randomization
 
+from .base_drift import BaseDrift
+
 KINDS = ("procedural", "sc-experiment")
 VARIANT_SEP = "+"
 VARIANT_FIELDS = ("resolution",)  # what a variant may override
@@ -55,6 +57,9 @@ class SplitSpec:
     variant: str | None = None  # e.g. "res256": fields overridden by splits/<version>/variants/<variant>.json
     randomization: Randomization | None = None
     """Domain randomization of every tuple's look (``sim.randomize``; train-dr); None: the palettes' look."""
+    base_drift: BaseDrift | None = None
+    """Procedural splits only: the second view of identical and moved tuples is rendered from a base pose
+    drifted as an SC-experiment's two orders leave it (``base_drift``; train-dr-drift); None: one frame twice."""
 
     def size(self, size: str | int) -> int:
         """Number of tuples for ``size`` ("mini", "full" or an integer)."""
@@ -126,6 +131,7 @@ def load_spec(name: str, version: str = "v1") -> SplitSpec:
         exclude_ambiguous=bool(d["exclude_ambiguous"]), tuples_per_scene=int(d["tuples_per_scene"]),
         shard_size=int(d["shard_size"]), max_attempts=int(d["max_attempts"]),
         randomization=None if d.get("randomization") is None else Randomization.from_dict(d["randomization"]),
+        base_drift=None if d.get("base_drift") is None else BaseDrift.from_dict(d["base_drift"]),
     )
     _validate(spec, path)
     return replace(spec, variant=variant, **_variant_overrides(base, variant)) if variant else spec
@@ -136,6 +142,8 @@ def _validate(spec: SplitSpec, path: Path) -> None:
         raise ConfigError(f"{path}: name/version fields do not match the file's place")
     if spec.kind not in KINDS:
         raise ConfigError(f"{path}: kind must be one of {KINDS}")
+    if spec.base_drift is not None and spec.kind != "procedural":
+        raise ConfigError(f"{path}: base_drift applies to procedural splits only (an SC-experiment's drift is simulated)")
     cat = load_catalogue()
     for f in spec.scene_families:
         cat.family(f)
