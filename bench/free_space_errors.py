@@ -2,9 +2,10 @@
 
 Usage: python bench/free_space_errors.py SPLIT_DIR PREDICTIONS.jsonl [PREDICTIONS.jsonl ...] [--json OUT]
 
-A free-space tuple's two images are not pixel-identical: the robot arm ends a
-fraction of a degree apart in the two orders (PD tracking), so a few hundred
-pixels differ slightly. The evaluator reads a tuple as *identical* only when the
+A free-space tuple's two images are not pixel-identical: the arm's reaction
+pushes the mobile base a little, differently in the two orders (median 0.5 mm
+and 1.5 mrad on v1 mini val), so edges across the whole view flicker by about a
+pixel (``bench/identical_residual.py``). The evaluator reads a tuple as *identical* only when the
 predicted masks cover under ``OutcomeRule.identical_below`` of the image, so a
 model that marks that residual arm motion as a moved object loses the tuple.
 

@@ -1,10 +1,12 @@
-"""One helper that turns config and diagnostics values into plain JSON values."""
+"""Helpers between plain JSON values and config dataclasses."""
 
 from __future__ import annotations
 
 import math
 import os
 from typing import Any
+
+from .errors import ConfigError
 
 
 def to_jsonable(x: Any) -> Any:
@@ -19,3 +21,13 @@ def to_jsonable(x: Any) -> Any:
     if isinstance(x, os.PathLike):
         return os.fspath(x)
     return x
+
+
+def dataclass_fields(cls: type, d: dict, what: str) -> dict[str, Any]:
+    """The keys of JSON object ``d`` as keyword arguments of dataclass ``cls`` (lists as tuples, ``_doc``
+    dropped); an unknown key is a ``ConfigError`` naming ``what`` and the known fields."""
+    known = set(cls.__dataclass_fields__)
+    unknown = set(d) - known - {"_doc"}
+    if unknown:
+        raise ConfigError(f"{what} has no field(s) {sorted(unknown)}; fields: {sorted(known)}")
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k != "_doc"}

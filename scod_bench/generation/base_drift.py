@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scod_bench.core.errors import ConfigError
+from scod_bench.core.jsonable import dataclass_fields
 
 
 @dataclass(frozen=True)
@@ -49,10 +50,6 @@ class BaseDrift:
 
     @classmethod
     def from_dict(cls, d: dict) -> "BaseDrift":
-        known = set(cls.__dataclass_fields__)
-        unknown = set(d) - known - {"_doc"}
-        if unknown:
-            raise ConfigError(f"base_drift has no field(s) {sorted(unknown)}; fields: {sorted(known)}")
-        drift = cls(**{k: tuple(float(x) for x in v) for k, v in d.items() if k != "_doc"})
+        drift = cls(**dataclass_fields(cls, d, "base_drift"))
         drift.validate()
         return drift

@@ -26,6 +26,7 @@ import numpy as np
 
 from scod_bench.catalogue import Catalogue, load_catalogue
 from scod_bench.core.errors import ConfigError
+from scod_bench.core.jsonable import dataclass_fields
 
 from .layout import RGB, HomeLayout, Lighting, _floor_spot_free, _u, sample_object
 
@@ -88,11 +89,7 @@ class Randomization:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Randomization":
-        known = set(cls.__dataclass_fields__)
-        unknown = set(d) - known - {"_doc"}
-        if unknown:
-            raise ConfigError(f"randomization has no field(s) {sorted(unknown)}; fields: {sorted(known)}")
-        r = cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k != "_doc"})
+        r = cls(**dataclass_fields(cls, d, "randomization"))
         r.validate()
         return r
 
