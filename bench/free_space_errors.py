@@ -7,7 +7,7 @@ pushes the mobile base a little, differently in the two orders (median 0.5 mm
 and 1.5 mrad on v1 mini val), so edges across the whole view flicker by about a
 pixel (``bench/identical_residual.py``). The evaluator reads a tuple as *identical* only when the
 predicted masks cover under ``OutcomeRule.identical_below`` of the image, so a
-model that marks that residual arm motion as a moved object loses the tuple.
+model that marks that flicker as a moved object loses the tuple.
 
 For each predictions file, over the split's identical tuples: how many come out
 empty, how many are read as *identical* by the evaluator's rule, the size of the
@@ -43,10 +43,8 @@ def changed_regions(split_dir: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]
     ds = SCODDataset(split_dir)
     kernel = np.ones((2 * NEAR_PX + 1, 2 * NEAR_PX + 1), np.uint8)
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for i in range(len(ds)):
-        item = ds[i]
-        if int(item["outcome"]) != IDENTICAL:
-            continue
+    for i in np.flatnonzero(ds.outcomes == IDENTICAL):
+        item = ds[int(i)]
         changed = ((item["obs1"] - item["obs2"]).abs().amax(0).numpy() > DIFF_THRESHOLD)
         out[item["id"]] = (changed, cv2.dilate(changed.astype(np.uint8), kernel).astype(bool))
     return out

@@ -33,29 +33,19 @@ def _drift(split_dir: Path, limit: int) -> tuple[list[float], list[float]]:
     """Labeller's base_pos_diff (m) and base_yaw_diff (rad) of the identical tuples, where recorded."""
     import pyarrow.parquet as pq
 
-    pos, yaw = [], []
-    rows = 0
-    for shard in sorted((split_dir / "data").glob("*.parquet")):
-        t = pq.read_table(shard, columns=["outcome", "diagnostics"]).to_pylist()
-        for r in t[: max(0, limit - rows)]:
-            d = json.loads(r["diagnostics"])
-            if r["outcome"] == IDENTICAL and "base_pos_diff" in d:
-                pos.append(d["base_pos_diff"])
-                yaw.append(d["base_yaw_diff"])
-        rows += len(t)
-        if rows >= limit:
-            break
-    return pos, yaw
+    rows = [r for shard in sorted((split_dir / "data").glob("*.parquet"))
+            for r in pq.read_table(shard, columns=["outcome", "diagnostics"]).to_pylist()][:limit]
+    diags = [json.loads(r["diagnostics"]) for r in rows if r["outcome"] == IDENTICAL]
+    recorded = [d for d in diags if "base_pos_diff" in d]
+    return [d["base_pos_diff"] for d in recorded], [d["base_yaw_diff"] for d in recorded]
 
 
 def residual(split_dir: Path, limit: int = 600) -> dict[str, float | int | None]:
     """Statistics of the identical tuples among the first ``limit`` tuples of the split in ``split_dir``."""
     ds = SCODDataset(split_dir)
     counts: dict[float, list[int]] = {t: [] for t in THRESHOLDS}
-    for i in range(min(limit, len(ds))):
-        item = ds[i]
-        if int(item["outcome"]) != IDENTICAL:
-            continue
+    for i in np.flatnonzero(ds.outcomes[:limit] == IDENTICAL):
+        item = ds[int(i)]
         diff = (item["obs1"] - item["obs2"]).abs().amax(0).numpy()
         for t in THRESHOLDS:
             counts[t].append(int((diff > t).sum()))

@@ -41,6 +41,11 @@ class SCODDataset:
     def __len__(self) -> int:
         return self._starts[-1]
 
+    @property
+    def outcomes(self):
+        """int64 array (len,) of every row's outcome, read from the column (no image decoded)."""
+        return np.concatenate([c["outcome"].to_numpy() for c in self._columns]).astype(np.int64)
+
     def __getitem__(self, index: int) -> dict:
         import torch
 
