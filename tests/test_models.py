@@ -21,7 +21,8 @@ from scod_bench.models.train import TrainRequest, train
 
 PARAMS = {"flownet-s": (38.0e6, 39.5e6), "flownet-s-small": (2.2e6, 2.6e6), "raft": (5.0e6, 5.5e6),
           "raft-small": (0.9e6, 1.1e6), "naive": (0, 0), "aligned-subtraction": (0, 0), "diff-unet": (1.8e6, 2.1e6),
-          "diff-unet-small": (0.45e6, 0.52e6), "raft-small-diff": (0.9e6, 1.1e6)}
+          "diff-unet-small": (0.45e6, 0.52e6), "raft-small-diff": (0.9e6, 1.1e6),
+          "flownet-s-small-diff": (2.2e6, 2.6e6)}
 USER_MODEL = '''
 from dataclasses import dataclass
 import torch

@@ -7,6 +7,9 @@ of 5 scales (1/64 ... 1/4), LeakyReLU(0.1). The 2 predicted channels are mask
 logits instead of flow. Width 1.0: 38.7 M parameters; ``width`` scales every
 channel count (0.25: about 2.4 M, the CPU variant).
 
+Documented variant ``flownet-s-small-diff`` (``diff_input``): |obs1 - obs2| stacked as 3 more
+input channels (9 in all), the change cue diff-unet sees; FlowNet-S itself reads only the 6.
+
 Normalisation (FlowNetPytorch's): RGB in [0, 1] minus the mean (0.45, 0.432, 0.411).
 Loss: BCE with logits at the 5 scales with FlowNet's multi-scale weights
 (0.005, 0.01, 0.02, 0.08, 0.32 from finest to coarsest), normalised to sum 1;
@@ -48,6 +51,7 @@ def _up(out: int = 2) -> nn.ConvTranspose2d:
 
 @register_model("flownet-s")
 @register_model("flownet-s-small", preset={"width": 0.25})
+@register_model("flownet-s-small-diff", preset={"width": 0.25, "diff_input": True})
 class FlowNetSMask(MaskModel):
     """FlowNet-S mask predictor: obs B x 3 x H x W in [0, 1] (H, W divisible by 64) -> list of 6 logit maps
     (1/64, 1/32, 1/16, 1/8, 1/4 and full resolution; the last is B x 2 x H x W)."""
@@ -60,6 +64,8 @@ class FlowNetSMask(MaskModel):
         """BCE weight of each prediction scale, finest (1/4) to coarsest (1/64); default FlowNet's."""
         full_res_weight: float = 0.0
         """Extra BCE weight on the full-resolution output (0 in FlowNet; an ablation knob)."""
+        diff_input: bool = False
+        """Also feed |obs1 - obs2| (3 more input channels): the documented variant, off in FlowNet-S."""
 
     def __init__(self, cfg: "FlowNetSMask.Config"):
         super().__init__(cfg)
@@ -67,7 +73,7 @@ class FlowNetSMask(MaskModel):
             raise ConfigError(f"scale_weights needs 5 non-negative values (1/4 ... 1/64), got {cfg.scale_weights}; "
                               f"full_res_weight must be >= 0")
         c = lambda n: max(2, int(round(n * cfg.width)))  # noqa: E731
-        self.conv1 = _conv(6, c(64), 7, 2)
+        self.conv1 = _conv(9 if cfg.diff_input else 6, c(64), 7, 2)
         self.conv2 = _conv(c(64), c(128), 5, 2)
         self.conv3 = _conv(c(128), c(256), 5, 2)
         self.conv3_1 = _conv(c(256), c(256))
@@ -99,6 +105,8 @@ class FlowNetSMask(MaskModel):
         if h % 64 or w % 64:
             raise ValueError(f"FlowNet-S needs H and W divisible by 64, got {h}x{w}")
         x = torch.cat([obs1 - self.mean, obs2 - self.mean], 1)
+        if self.cfg.diff_input:
+            x = torch.cat([x, (obs1 - obs2).abs()], 1)
         c2 = self.conv2(self.conv1(x))
         c3 = self.conv3_1(self.conv3(c2))
         c4 = self.conv4_1(self.conv4(c3))
