@@ -78,7 +78,8 @@ def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = Fal
         seed = plan.attempt_seed(spec, attempt)
         try:
             if spec.kind == "procedural":
-                t = run_procedural_tuple(session, layout, seed, cfg, outcome=plan.target, drift=spec.base_drift)
+                t = run_procedural_tuple(session, layout, seed, cfg, outcome=plan.target, drift=spec.base_drift,
+                                         blocked=spec.blocked_change)
             else:
                 t = run_sc_experiment(session, layout, seed, cfg, record=record, want=want)
         except SamplingError:

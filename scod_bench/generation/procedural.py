@@ -4,7 +4,8 @@ From a start with a few objects in view (obs1):
 
 * ``identical`` - the same observation twice, masks all zeros (with a ``BaseDrift``: the second
   view rendered from the base pose drifted as an SC-experiment's two orders leave it);
-* ``different`` - the robot is moved or turned (base or arm), masks all ones;
+* ``different`` - the robot is moved or turned (base or arm), masks all ones (with a
+  ``BlockedChange``: a share of them changed only as much as a blocked SC-experiment leaves it);
 * ``moved`` - 1-3 visible movable objects are displaced and rotated, then the
   scene settles; masks are the segmentation of every object that really moved
   (decided by the same labeller as SC-experiments); with a ``BaseDrift`` the base drifts too.
@@ -27,6 +28,7 @@ from scod_bench.sim.start import REACH, base_pose_free, sample_start
 from scod_bench.sim.state import StartState
 
 from .base_drift import BaseDrift
+from .blocked_change import BlockedChange
 from .experiment import GENERATOR_VERSION, ExperimentConfig, scene_meta
 from .label import changed_fraction, label_outcome
 
@@ -94,6 +96,19 @@ def _moved_robot(rng, layout: HomeLayout, start: StartState, pcfg: ProceduralCon
     raise SamplingError("could not move the robot to a free pose; try another seed")
 
 
+def _blocked_robot(rng, layout: HomeLayout, start: StartState, change: BlockedChange, pcfg: ProceduralConfig) -> StartState:
+    """``start`` with the arm panned and the base shifted and turned by one draw of ``change``."""
+    for _ in range(pcfg.max_attempts):
+        dpan, dx, dy, dyaw = change.draw(rng)
+        x, y, yaw = start.base
+        joints = dict(start.joints)
+        joints["shoulder_pan_joint"] = float(np.clip(joints["shoulder_pan_joint"] + dpan, -1.5, 1.5))
+        if base_pose_free(layout, x + dx, y + dy, layout.obstacles(), start.objects, 0.02):
+            info = {"robot_change": "blocked", "blocked_change": [round(v, 7) for v in (dpan, dx, dy, dyaw)]}
+            return replace(start, base=(x + dx, y + dy, yaw + dyaw), joints=joints, info=info)
+    raise SamplingError("could not apply a blocked-scale change at a free pose; try another seed")
+
+
 def _moved_objects(rng, start: StartState, visible: list[str], pcfg: ProceduralConfig, layout: HomeLayout):
     k = min(len(visible), int(rng.integers(1, 4)))
     names = [visible[i] for i in rng.choice(len(visible), size=k, replace=False)]
@@ -123,14 +138,16 @@ def _drifted(start: StartState, drift: BaseDrift, rng) -> StartState:
 
 def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg: ExperimentConfig = ExperimentConfig(),
                          pcfg: ProceduralConfig = ProceduralConfig(), outcome: str | None = None,
-                         drift: BaseDrift | None = None) -> SCTuple:
+                         drift: BaseDrift | None = None, blocked: BlockedChange | None = None) -> SCTuple:
     """One procedural training tuple; ``outcome`` forces the kind, else it is drawn uniformly.
 
     ``drift``: render the second view of identical and moved tuples from a drifted base pose
-    (drawn from its own stream, so every other choice is the one made without it)."""
+    (drawn from its own stream, so every other choice is the one made without it). ``blocked``: make
+    that share of different tuples blocked-scale (its own stream too)."""
     session.load(layout)
     rng = rng_for("procedural", seed)
     drift_rng = rng_for("base-drift", seed)
+    blocked_rng = rng_for("blocked-change", seed)
     if outcome is None:
         outcome = OUTCOMES[int(rng.integers(3))]
     if outcome not in OUTCOMES:
@@ -149,7 +166,10 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
             session.set_start(second, cfg.settle)
             s2, f2 = session.world_state(), session.capture()
         elif outcome == "different":
-            second = _moved_robot(rng, layout, start, pcfg)
+            if blocked is not None and blocked_rng.uniform() < blocked.share:
+                second = _blocked_robot(blocked_rng, layout, start, blocked, pcfg)
+            else:
+                second = _moved_robot(rng, layout, start, pcfg)
             session.set_start(second, cfg.settle)
             s2, f2 = session.world_state(), session.capture()
         else:
@@ -166,6 +186,8 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
                 continue
             m1 = m2 = np.ones(f1.rgb.shape[:2], bool)
             lab_diag, reasons = {"changed_pixel_fraction": round(frac, 6)}, []
+            if blocked is not None:  # which change made it (kept out of older splits' bytes)
+                lab_diag.update({k: second.info[k] for k in ("robot_change", "blocked_change") if k in second.info})
         else:
             lab = label_outcome(s1, s2, f1, f2, seg_ids, cfg.label)
             if lab.outcome != outcome:

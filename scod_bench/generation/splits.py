@@ -27,6 +27,7 @@ from scod_bench.core.tuples import OUTCOMES
 from scod_bench.sim.randomize import Randomization
 
 from .base_drift import BaseDrift
+from .blocked_change import BlockedChange
 
 KINDS = ("procedural", "sc-experiment")
 VARIANT_SEP = "+"
@@ -60,6 +61,9 @@ class SplitSpec:
     base_drift: BaseDrift | None = None
     """Procedural splits only: the second view of identical and moved tuples is rendered from a base pose
     drifted as an SC-experiment's two orders leave it (``base_drift``; train-dr-drift); None: one frame twice."""
+    blocked_change: BlockedChange | None = None
+    """Procedural splits only: a share of different tuples change the robot only as much as a blocked
+    SC-experiment leaves it (``blocked_change``; train-dr-blocked); None: large changes only."""
 
     def size(self, size: str | int) -> int:
         """Number of tuples for ``size`` ("mini", "full" or an integer)."""
@@ -132,6 +136,7 @@ def load_spec(name: str, version: str = "v1") -> SplitSpec:
         shard_size=int(d["shard_size"]), max_attempts=int(d["max_attempts"]),
         randomization=None if d.get("randomization") is None else Randomization.from_dict(d["randomization"]),
         base_drift=None if d.get("base_drift") is None else BaseDrift.from_dict(d["base_drift"]),
+        blocked_change=None if d.get("blocked_change") is None else BlockedChange.from_dict(d["blocked_change"]),
     )
     _validate(spec, path)
     return replace(spec, variant=variant, **_variant_overrides(base, variant)) if variant else spec
@@ -144,6 +149,8 @@ def _validate(spec: SplitSpec, path: Path) -> None:
         raise ConfigError(f"{path}: kind must be one of {KINDS}")
     if spec.base_drift is not None and spec.kind != "procedural":
         raise ConfigError(f"{path}: base_drift applies to procedural splits only (an SC-experiment's drift is simulated)")
+    if spec.blocked_change is not None and spec.kind != "procedural":
+        raise ConfigError(f"{path}: blocked_change applies to procedural splits only (an SC-experiment's block is simulated)")
     cat = load_catalogue()
     for f in spec.scene_families:
         cat.family(f)
