@@ -1,8 +1,10 @@
 """Blocked-scale changes (train-dr-blocked): a share of procedural *different* tuples change the robot
 only as much as an SC-experiment's blocked order leaves it, not by a drive, turn or arm swing."""
 
+import importlib.util
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +13,11 @@ from scod_bench.core.errors import ConfigError
 from scod_bench.core.spec_paths import splits_dir
 from scod_bench.generation.blocked_change import BlockedChange
 from scod_bench.generation.splits import list_splits, load_spec
+
+_spec = importlib.util.spec_from_file_location(
+    "different_scale", Path(__file__).resolve().parents[1] / "bench" / "different_scale.py")
+different_scale = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(different_scale)
 
 
 def test_blocked_draws_stay_in_the_spec_ranges_and_repeat_per_seed():
@@ -66,3 +73,6 @@ def test_a_share_of_different_tuples_changes_the_robot_little_yet_stays_differen
     for r in rows:
         if r["outcome"] == 1:
             assert r["obs1"] != r["obs2"] and r["mask1"] == r["mask2"]  # masks all ones
+    stats = different_scale.scale(tmp_path)  # the bench script's reading of the same split
+    assert stats["different"] == len(diffs) and stats["blocked_share"] == round(len(small) / len(diffs), 4)
+    assert stats["blocked_changed_median"] <= stats["changed_p95"] and stats["pan_mrad_median"] is None

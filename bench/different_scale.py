@@ -1,0 +1,74 @@
+"""How much the robot and the image change in *different* tuples, per split (no image decoded).
+
+Usage: python bench/different_scale.py SPLIT_DIR [SPLIT_DIR ...] [--json OUT]
+
+An SC-experiment's *different* tuple is a blocked arm: its two final poses differ by a few
+hundredths of a radian of shoulder pan and millimetres of base, and the images differ on a small
+share of their pixels; a procedural one moves or turns the robot far more. From the labeller's
+``diagnostics`` of every *different* tuple: the 5th / 50th / 95th percentile of the changed-pixel
+fraction; where recorded (SC-experiments), the median shoulder-pan / base-shift / base-turn
+difference; where recorded (``train-dr-blocked``), the share of blocked-scale changes and their
+median changed-pixel fraction.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from scod_bench.evaluation.metrics import DIFFERENT  # noqa: E402
+
+
+def _diagnostics(split_dir: Path) -> list[dict]:
+    import pyarrow.parquet as pq
+
+    rows = [r for shard in sorted((split_dir / "data").glob("*.parquet"))
+            for r in pq.read_table(shard, columns=["outcome", "diagnostics"]).to_pylist()]
+    return [json.loads(r["diagnostics"]) for r in rows if r["outcome"] == DIFFERENT]
+
+
+def _median(values: list[float], scale: float = 1.0) -> float | None:
+    return round(scale * float(np.median(values)), 4) if values else None
+
+
+def scale(split_dir: Path) -> dict[str, float | int | None]:
+    """Statistics of the *different* tuples of the split in ``split_dir``."""
+    diags = _diagnostics(split_dir)
+    frac = np.array([d["changed_pixel_fraction"] for d in diags], float)
+    out: dict[str, float | int | None] = {"different": len(diags)}
+    for q in (5, 50, 95):
+        out[f"changed_p{q}"] = round(float(np.percentile(frac, q)), 4) if len(frac) else None
+    out["pan_mrad_median"] = _median([d["max_joint_diff"] for d in diags if "max_joint_diff" in d], 1000)
+    out["base_mm_median"] = _median([d["base_pos_diff"] for d in diags if "base_pos_diff" in d], 1000)
+    out["turn_mrad_median"] = _median([d["base_yaw_diff"] for d in diags if "base_yaw_diff" in d], 1000)
+    named = [d for d in diags if "robot_change" in d]
+    blocked = [d["changed_pixel_fraction"] for d in named if d["robot_change"] == "blocked"]
+    out["blocked_share"] = round(len(blocked) / len(named), 4) if named else None
+    out["blocked_changed_median"] = _median(blocked)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("splits", nargs="+", type=Path, help="split directories (manifest.json + data/)")
+    ap.add_argument("--json", type=Path, help="also write the statistics as JSON")
+    args = ap.parse_args(argv)
+    stats = {str(s): scale(s) for s in args.splits}
+    cols = list(next(iter(stats.values())))
+    print("| split | " + " | ".join(cols) + " |")
+    print("|---" * (len(cols) + 1) + "|")
+    for name, s in stats.items():
+        print(f"| {Path(name).name} | " + " | ".join("–" if s[c] is None else f"{s[c]:g}" for c in cols) + " |")
+    if args.json:
+        args.json.write_text(json.dumps(stats, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
