@@ -21,6 +21,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from split_table import print_split_table  # noqa: E402
 
 from scod_bench.evaluation.metrics import DIFFERENT  # noqa: E402
 
@@ -60,13 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="also write the statistics as JSON")
     args = ap.parse_args(argv)
     stats = {str(s): scale(s) for s in args.splits}
-    cols = list(next(iter(stats.values())))
-    print("| split | " + " | ".join(cols) + " |")
-    print("|---" * (len(cols) + 1) + "|")
-    for name, s in stats.items():
-        print(f"| {Path(name).name} | " + " | ".join("–" if s[c] is None else f"{s[c]:g}" for c in cols) + " |")
-    if args.json:
-        args.json.write_text(json.dumps(stats, indent=2) + "\n")
+    print_split_table(stats, list(next(iter(stats.values()))), args.json)
     return 0
 
 

@@ -21,8 +21,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from scod_bench.data.torch_dataset import SCODDataset  # noqa: E402
+from split_table import print_split_table  # noqa: E402
+
 from scod_bench.evaluation.metrics import IDENTICAL  # noqa: E402
 
 THRESHOLDS = (0.02, 0.08)
@@ -70,12 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     stats = {str(s): residual(s, args.limit) for s in args.splits}
     cols = ["identical"] + [f"{k}>{t}" for t in THRESHOLDS for k in ("changed", "median_px", "p90_px")]
     cols += ["drift_pos_mm_median", "drift_yaw_mrad_median"]
-    print("| split | " + " | ".join(cols) + " |")
-    print("|---" * (len(cols) + 1) + "|")
-    for name, s in stats.items():
-        print(f"| {Path(name).name} | " + " | ".join("–" if s[c] is None else f"{s[c]:g}" for c in cols) + " |")
-    if args.json:
-        args.json.write_text(json.dumps(stats, indent=2) + "\n")
+    print_split_table(stats, cols, args.json)
     return 0
 
 
