@@ -65,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "logits), checkpoints every N steps, --resume after a kill, validation with "
                                     "the evaluator's metrics, RUN_DIR/metrics.jsonl. Models without parameters "
                                     "(naive) are fitted on --val instead.")
-    tr.add_argument("--model", required=True, help="naive, flownet-s, flownet-s-small, raft, raft-small or FILE.py:Class")
+    tr.add_argument("--model", required=True, help="a registered model (naive, aligned-subtraction, diff-unet[-small], flownet-s[-small], flownet-s-small-diff, raft[-small], raft-small-diff) or FILE.py:Class")
     tr.add_argument("--data", type=Path, required=True, help="train split directory")
     tr.add_argument("--val", type=Path, default=None, help="val split directory (validation, and fitting naive)")
     tr.add_argument("--config", type=Path, default=None,
