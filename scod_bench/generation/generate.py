@@ -79,7 +79,7 @@ def generate_tuple(session, spec: SplitSpec, plan: TuplePlan, record: bool = Fal
         try:
             if spec.kind == "procedural":
                 t = run_procedural_tuple(session, layout, seed, cfg, outcome=plan.target, drift=spec.base_drift,
-                                         blocked=spec.blocked_change)
+                                         blocked=spec.blocked_change, nudge=spec.object_nudge)
             else:
                 t = run_sc_experiment(session, layout, seed, cfg, record=record, want=want)
         except SamplingError:

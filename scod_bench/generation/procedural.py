@@ -8,7 +8,8 @@ From a start with a few objects in view (obs1):
   ``BlockedChange``: a share of them changed only as much as a blocked SC-experiment leaves it);
 * ``moved`` - 1-3 visible movable objects are displaced and rotated, then the
   scene settles; masks are the segmentation of every object that really moved
-  (decided by the same labeller as SC-experiments); with a ``BaseDrift`` the base drifts too.
+  (decided by the same labeller as SC-experiments); with a ``BaseDrift`` the base drifts too,
+  with an ``ObjectNudge`` a share of them only nudge their objects as an SC-experiment's arm does.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from scod_bench.sim.state import StartState
 
 from .base_drift import BaseDrift
 from .blocked_change import BlockedChange
+from .object_nudge import ObjectNudge
 from .experiment import GENERATOR_VERSION, ExperimentConfig, scene_meta
 from .label import changed_fraction, label_outcome
 
@@ -138,16 +140,19 @@ def _drifted(start: StartState, drift: BaseDrift, rng) -> StartState:
 
 def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg: ExperimentConfig = ExperimentConfig(),
                          pcfg: ProceduralConfig = ProceduralConfig(), outcome: str | None = None,
-                         drift: BaseDrift | None = None, blocked: BlockedChange | None = None) -> SCTuple:
+                         drift: BaseDrift | None = None, blocked: BlockedChange | None = None,
+                         nudge: ObjectNudge | None = None) -> SCTuple:
     """One procedural training tuple; ``outcome`` forces the kind, else it is drawn uniformly.
 
     ``drift``: render the second view of identical and moved tuples from a drifted base pose
     (drawn from its own stream, so every other choice is the one made without it). ``blocked``: make
-    that share of different tuples blocked-scale (its own stream too)."""
+    that share of different tuples blocked-scale; ``nudge``: that share of moved tuples SC-scale (each
+    decision from its own stream too)."""
     session.load(layout)
     rng = rng_for("procedural", seed)
     drift_rng = rng_for("base-drift", seed)
     blocked_rng = rng_for("blocked-change", seed)
+    nudge_rng = rng_for("object-nudge", seed)
     if outcome is None:
         outcome = OUTCOMES[int(rng.integers(3))]
     if outcome not in OUTCOMES:
@@ -175,7 +180,9 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
         else:
             if not visible:
                 continue
-            second = _moved_objects(rng, start, visible, pcfg, layout)
+            nudged = nudge is not None and nudge_rng.uniform() < nudge.share
+            moves = replace(pcfg, move_distance=nudge.distance_m, move_rotation=nudge.rotation_rad) if nudged else pcfg
+            second = _moved_objects(rng, start, visible, moves, layout)
             if drift is not None:
                 second = _drifted(second, drift, drift_rng)
             session.set_start(second, cfg.settle)
@@ -193,6 +200,8 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
             if lab.outcome != outcome:
                 continue
             m1, m2, lab_diag, reasons = lab.mask1, lab.mask2, lab.diagnostics, lab.reasons
+            if nudge is not None and outcome == "moved":  # which move made it (kept out of older splits' bytes)
+                lab_diag = {**lab_diag, "object_move": "nudge" if nudged else "large"}
         meta = {
             "kind": "procedural", "seed": int(seed), "outcome": outcome, "attempts": attempt + 1,
             "ambiguous": bool(reasons), "ambiguous_reasons": reasons, **scene_meta(layout),

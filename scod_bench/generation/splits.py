@@ -28,6 +28,7 @@ from scod_bench.sim.randomize import Randomization
 
 from .base_drift import BaseDrift
 from .blocked_change import BlockedChange
+from .object_nudge import ObjectNudge
 
 KINDS = ("procedural", "sc-experiment")
 VARIANT_SEP = "+"
@@ -64,6 +65,9 @@ class SplitSpec:
     blocked_change: BlockedChange | None = None
     """Procedural splits only: a share of different tuples change the robot only as much as a blocked
     SC-experiment leaves it (``blocked_change``; train-dr-blocked); None: large changes only."""
+    object_nudge: ObjectNudge | None = None
+    """Procedural splits only: a share of moved tuples move their objects only as far as an SC-experiment's
+    arm nudges them (``object_nudge``; train-dr-nudge); None: large moves only."""
 
     def size(self, size: str | int) -> int:
         """Number of tuples for ``size`` ("mini", "full" or an integer)."""
@@ -137,6 +141,7 @@ def load_spec(name: str, version: str = "v1") -> SplitSpec:
         randomization=None if d.get("randomization") is None else Randomization.from_dict(d["randomization"]),
         base_drift=None if d.get("base_drift") is None else BaseDrift.from_dict(d["base_drift"]),
         blocked_change=None if d.get("blocked_change") is None else BlockedChange.from_dict(d["blocked_change"]),
+        object_nudge=None if d.get("object_nudge") is None else ObjectNudge.from_dict(d["object_nudge"]),
     )
     _validate(spec, path)
     return replace(spec, variant=variant, **_variant_overrides(base, variant)) if variant else spec
@@ -151,6 +156,8 @@ def _validate(spec: SplitSpec, path: Path) -> None:
         raise ConfigError(f"{path}: base_drift applies to procedural splits only (an SC-experiment's drift is simulated)")
     if spec.blocked_change is not None and spec.kind != "procedural":
         raise ConfigError(f"{path}: blocked_change applies to procedural splits only (an SC-experiment's block is simulated)")
+    if spec.object_nudge is not None and spec.kind != "procedural":
+        raise ConfigError(f"{path}: object_nudge applies to procedural splits only (an SC-experiment's push is simulated)")
     cat = load_catalogue()
     for f in spec.scene_families:
         cat.family(f)

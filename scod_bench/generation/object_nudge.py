@@ -1,0 +1,47 @@
+"""SC-scale object moves for procedural *moved* tuples (pure data; no simulator import).
+
+A procedural *moved* tuple displaces 1-3 visible objects by 0.06-0.30 m and turns them by
+0.3-pi rad (``ProceduralConfig``), so the moved objects change many pixels (v1 mini
+``train-dr-blocked``: median displacement 0.17 m, rotation 104 deg). An SC-experiment's arm
+mostly nudges what it touches: v1 mini ``val`` records a median displacement of 0.053 m (5th
+percentile 0.013 m) and rotation of 9.5 deg; full ``test-gen-scene`` 0.048 m and 7.6 deg. A
+model that never saw a nudge labelled *moved* reads one as free space (the edge ring it leaves
+looks like base drift).
+
+``ObjectNudge`` makes a share of the *moved* tuples SC-scale: their objects move by a distance
+and turn by an angle drawn uniformly within the ranges below instead; the labeller still decides
+that they moved (beyond its 0.01 m / 5 deg tolerance, changing at least 12 pixels).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from scod_bench.core.errors import ConfigError
+from scod_bench.core.jsonable import dataclass_fields
+
+
+@dataclass(frozen=True)
+class ObjectNudge:
+    """Share of *moved* tuples nudged and the ranges [low, high] of the nudge."""
+
+    share: float = 0.5
+    """Fraction of *moved* tuples nudged (the rest keep ``ProceduralConfig``'s moves)."""
+    distance_m: tuple[float, float] = (0.01, 0.08)
+    """Displacement of each moved object (m), uniform, in a uniform direction."""
+    rotation_rad: tuple[float, float] = (0.01, 0.35)
+    """Turn of each moved object about the vertical (rad), uniform, random sign."""
+
+    def validate(self) -> None:
+        if not 0.0 <= self.share <= 1.0:
+            raise ConfigError(f"object_nudge share {self.share}: need a fraction in [0, 1]")
+        for name in ("distance_m", "rotation_rad"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise ConfigError(f"object_nudge {name} {lo, hi}: need 0 < low <= high")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ObjectNudge":
+        nudge = cls(**dataclass_fields(cls, d, "object_nudge"))
+        nudge.validate()
+        return nudge

@@ -1,0 +1,55 @@
+"""Object nudges (train-dr-nudge): a share of procedural *moved* tuples move their objects only as far as
+an SC-experiment's arm pushes them, and the labeller still calls them moved."""
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from scod_bench.core.errors import ConfigError
+from scod_bench.core.spec_paths import splits_dir
+from scod_bench.generation.object_nudge import ObjectNudge
+from scod_bench.generation.splits import list_splits, load_spec
+
+
+def test_a_bad_share_or_range_is_one_clear_error():
+    with pytest.raises(ConfigError, match="share -0.1"):
+        ObjectNudge.from_dict({"share": -0.1})
+    with pytest.raises(ConfigError, match="distance_m .* 0 < low <= high"):
+        ObjectNudge.from_dict({"distance_m": [0.0, 0.05]})
+    with pytest.raises(ConfigError, match="no field"):
+        ObjectNudge.from_dict({"tilt_rad": [0.01, 0.1]})
+
+
+def test_an_sc_experiment_split_refuses_an_object_nudge(tmp_path, monkeypatch):
+    src = json.loads((splits_dir() / "v1" / "test-id.json").read_text())
+    (tmp_path / "v1").mkdir()
+    (tmp_path / "v1" / "test-id.json").write_text(json.dumps(dict(src, object_nudge={"share": 0.5})))
+    monkeypatch.setenv("SCOD_SPLITS_DIR", str(tmp_path))
+    with pytest.raises(ConfigError, match="object_nudge applies to procedural splits only"):
+        load_spec("test-id")
+
+
+def test_train_dr_nudge_is_train_dr_blocked_with_the_nudge_only():
+    assert [n for n in list_splits("v1") if load_spec(n).object_nudge is not None] == ["train-dr-nudge"]
+    nudge, blocked = load_spec("train-dr-nudge"), load_spec("train-dr-blocked")
+    assert nudge.object_nudge == ObjectNudge()  # the JSON spells out the documented defaults
+    assert replace(nudge, name="train-dr-blocked", object_nudge=None) == blocked
+
+
+def test_nudged_moved_tuples_move_their_objects_little_and_stay_moved(tmp_path):
+    import pyarrow.parquet as pq
+
+    from scod_bench.generation.generate import GenerateRequest, generate_split
+
+    generate_split(GenerateRequest(load_spec("train-dr-nudge"), "custom", 18, tmp_path), progress=False)
+    rows = pq.read_table(next((tmp_path / "data").glob("*.parquet"))).to_pylist()
+    moved = [json.loads(r["diagnostics"]) for r in rows if r["outcome"] == 2]
+    kinds = [d["object_move"] for d in moved]
+    assert "nudge" in kinds and "large" in kinds
+    for d in moved:
+        objs = [d["objects"][n] for n in d["moved_objects"]]
+        assert objs and all(o["displacement_m"] > 0.01 or o["rotation_deg"] > 5.0 for o in objs)  # the labeller's rule
+        assert all(o["xor_pixels"] >= 12 for o in objs)
+        if d["object_move"] == "nudge":
+            assert all(o["displacement_m"] <= 0.0801 for o in objs)
