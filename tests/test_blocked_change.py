@@ -15,9 +15,9 @@ from scod_bench.generation.blocked_change import BlockedChange
 from scod_bench.generation.splits import list_splits, load_spec
 
 _spec = importlib.util.spec_from_file_location(
-    "different_scale", Path(__file__).resolve().parents[1] / "bench" / "different_scale.py")
-different_scale = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(different_scale)
+    "change_scale", Path(__file__).resolve().parents[1] / "bench" / "change_scale.py")
+change_scale = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(change_scale)
 
 
 def test_blocked_draws_stay_in_the_spec_ranges_and_repeat_per_seed():
@@ -73,6 +73,6 @@ def test_a_share_of_different_tuples_changes_the_robot_little_yet_stays_differen
     for r in rows:
         if r["outcome"] == 1:
             assert r["obs1"] != r["obs2"] and r["mask1"] == r["mask2"]  # masks all ones
-    stats = different_scale.scale(tmp_path)  # the bench script's reading of the same split
+    stats = change_scale.scale(tmp_path)  # the bench script's reading of the same split
     assert stats["different"] == len(diffs) and stats["blocked_share"] == round(len(small) / len(diffs), 4)
     assert stats["blocked_changed_median"] <= stats["changed_p95"] and stats["pan_mrad_median"] is None

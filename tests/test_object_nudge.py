@@ -1,8 +1,10 @@
 """Object nudges (train-dr-nudge): a share of procedural *moved* tuples move their objects only as far as
 an SC-experiment's arm pushes them, and the labeller still calls them moved."""
 
+import importlib.util
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -10,6 +12,11 @@ from scod_bench.core.errors import ConfigError
 from scod_bench.core.spec_paths import splits_dir
 from scod_bench.generation.object_nudge import ObjectNudge
 from scod_bench.generation.splits import list_splits, load_spec
+
+_spec = importlib.util.spec_from_file_location(
+    "change_scale", Path(__file__).resolve().parents[1] / "bench" / "change_scale.py")
+change_scale = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(change_scale)
 
 
 def test_a_bad_share_or_range_is_one_clear_error():
@@ -53,3 +60,5 @@ def test_nudged_moved_tuples_move_their_objects_little_and_stay_moved(tmp_path):
         assert all(o["xor_pixels"] >= 12 for o in objs)
         if d["object_move"] == "nudge":
             assert all(o["displacement_m"] <= 0.0801 for o in objs)
+    stats = change_scale.scale(tmp_path)  # the bench script's reading of the same split
+    assert stats["moved"] == len(moved) and stats["nudge_share"] == round(kinds.count("nudge") / len(kinds), 4)

@@ -1,6 +1,7 @@
-"""How much the robot and the image change in *different* tuples, per split (no image decoded).
+"""How much the robot, the objects and the image change in *different* and *moved* tuples, per split
+(no image decoded).
 
-Usage: python bench/different_scale.py SPLIT_DIR [SPLIT_DIR ...] [--json OUT]
+Usage: python bench/change_scale.py SPLIT_DIR [SPLIT_DIR ...] [--json OUT]
 
 An SC-experiment's *different* tuple is a blocked arm: its two final poses differ by a few
 hundredths of a radian of shoulder pan and millimetres of base, and the images differ on a small
@@ -8,7 +9,9 @@ share of their pixels; a procedural one moves or turns the robot far more. From 
 ``diagnostics`` of every *different* tuple: the 5th / 50th / 95th percentile of the changed-pixel
 fraction; where recorded (SC-experiments), the median shoulder-pan / base-shift / base-turn
 difference; where recorded (``train-dr-blocked``), the share of blocked-scale changes and their
-median changed-pixel fraction.
+median changed-pixel fraction. An SC-experiment's arm mostly nudges what it moves; from every
+moved object of every *moved* tuple: the median displacement (m), rotation (deg) and mask1 xor
+mask2 pixels, and where recorded (``train-dr-nudge``) the share of nudged tuples.
 """
 
 from __future__ import annotations
@@ -25,15 +28,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from split_table import print_split_table  # noqa: E402
 
-from scod_bench.evaluation.metrics import DIFFERENT  # noqa: E402
+from scod_bench.evaluation.metrics import DIFFERENT, MOVED  # noqa: E402
 
 
-def _diagnostics(split_dir: Path) -> list[dict]:
+def _diagnostics(split_dir: Path, outcome: int) -> list[dict]:
     import pyarrow.parquet as pq
 
     rows = [r for shard in sorted((split_dir / "data").glob("*.parquet"))
             for r in pq.read_table(shard, columns=["outcome", "diagnostics"]).to_pylist()]
-    return [json.loads(r["diagnostics"]) for r in rows if r["outcome"] == DIFFERENT]
+    return [json.loads(r["diagnostics"]) for r in rows if r["outcome"] == outcome]
 
 
 def _median(values: list[float], scale: float = 1.0) -> float | None:
@@ -41,8 +44,8 @@ def _median(values: list[float], scale: float = 1.0) -> float | None:
 
 
 def scale(split_dir: Path) -> dict[str, float | int | None]:
-    """Statistics of the *different* tuples of the split in ``split_dir``."""
-    diags = _diagnostics(split_dir)
+    """Statistics of the *different* and *moved* tuples of the split in ``split_dir``."""
+    diags = _diagnostics(split_dir, DIFFERENT)
     frac = np.array([d["changed_pixel_fraction"] for d in diags], float)
     out: dict[str, float | int | None] = {"different": len(diags)}
     for q in (5, 50, 95):
@@ -54,6 +57,14 @@ def scale(split_dir: Path) -> dict[str, float | int | None]:
     blocked = [d["changed_pixel_fraction"] for d in named if d["robot_change"] == "blocked"]
     out["blocked_share"] = round(len(blocked) / len(named), 4) if named else None
     out["blocked_changed_median"] = _median(blocked)
+    moved = _diagnostics(split_dir, MOVED)
+    objs = [d["objects"][n] for d in moved for n in d.get("moved_objects", [])]
+    out["moved"] = len(moved)
+    out["move_m_median"] = _median([o["displacement_m"] for o in objs])
+    out["turn_deg_median"] = _median([o["rotation_deg"] for o in objs])
+    out["xor_px_median"] = _median([o["xor_pixels"] for o in objs])
+    kinds = [d["object_move"] for d in moved if "object_move" in d]
+    out["nudge_share"] = round(kinds.count("nudge") / len(kinds), 4) if kinds else None
     return out
 
 
