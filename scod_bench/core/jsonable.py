@@ -31,3 +31,11 @@ def dataclass_fields(cls: type, d: dict, what: str) -> dict[str, Any]:
     if unknown:
         raise ConfigError(f"{what} has no field(s) {sorted(unknown)}; fields: {sorted(known)}")
     return {k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k != "_doc"}
+
+
+def validated_dataclass(cls: type, d: dict, what: str) -> Any:
+    """``cls`` built from JSON object ``d`` (``dataclass_fields``), then its ``validate()`` run (raises
+    ``ConfigError``); the shared body of the spec sections' ``from_dict``."""
+    obj = cls(**dataclass_fields(cls, d, what))
+    obj.validate()
+    return obj

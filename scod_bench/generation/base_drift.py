@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scod_bench.core.errors import ConfigError
-from scod_bench.core.jsonable import dataclass_fields
+from scod_bench.core.jsonable import validated_dataclass
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,4 @@ class BaseDrift:
 
     @classmethod
     def from_dict(cls, d: dict) -> "BaseDrift":
-        drift = cls(**dataclass_fields(cls, d, "base_drift"))
-        drift.validate()
-        return drift
+        return validated_dataclass(cls, d, "base_drift")

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scod_bench.core.errors import ConfigError
-from scod_bench.core.jsonable import dataclass_fields
+from scod_bench.core.jsonable import validated_dataclass
 
 
 def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
@@ -59,6 +59,4 @@ class BlockedChange:
 
     @classmethod
     def from_dict(cls, d: dict) -> "BlockedChange":
-        change = cls(**dataclass_fields(cls, d, "blocked_change"))
-        change.validate()
-        return change
+        return validated_dataclass(cls, d, "blocked_change")

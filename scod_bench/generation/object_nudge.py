@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from scod_bench.core.errors import ConfigError
-from scod_bench.core.jsonable import dataclass_fields
+from scod_bench.core.jsonable import validated_dataclass
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,4 @@ class ObjectNudge:
 
     @classmethod
     def from_dict(cls, d: dict) -> "ObjectNudge":
-        nudge = cls(**dataclass_fields(cls, d, "object_nudge"))
-        nudge.validate()
-        return nudge
+        return validated_dataclass(cls, d, "object_nudge")

@@ -26,7 +26,7 @@ import numpy as np
 
 from scod_bench.catalogue import Catalogue, load_catalogue
 from scod_bench.core.errors import ConfigError
-from scod_bench.core.jsonable import dataclass_fields
+from scod_bench.core.jsonable import validated_dataclass
 
 from .layout import RGB, HomeLayout, Lighting, _floor_spot_free, _u, sample_object
 
@@ -89,9 +89,7 @@ class Randomization:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Randomization":
-        r = cls(**dataclass_fields(cls, d, "randomization"))
-        r.validate()
-        return r
+        return validated_dataclass(cls, d, "randomization")
 
 
 @dataclass(frozen=True)
