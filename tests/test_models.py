@@ -1,5 +1,6 @@
 """Mask-model API and baselines: shapes, learning, checkpoints, user models, predict -> evaluate, resume."""
 
+import dataclasses
 import hashlib
 import json
 import subprocess
@@ -182,6 +183,14 @@ def test_a_killed_training_resumes_from_its_last_checkpoint_to_the_same_weights(
     a = torch.load(tmp_path / "ref" / "model.pt", weights_only=True)["state_dict"]
     b = torch.load(out / "model.pt", weights_only=True)["state_dict"]
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_resume_accepts_a_run_whose_config_holds_tuples(tmp_path, generated_split):
+    over = {"steps": 1, "batch_size": 2, "checkpoint_every": 1}
+    req = TrainRequest("flownet-s-small", generated_split, tmp_path / "run", train_overrides=over)
+    train(req, progress=False)  # FlowNet-S's scale_weights is a tuple; run.json stores it as a list
+    train(dataclasses.replace(req, resume=True), progress=False)
+    assert (tmp_path / "run" / "model.pt").exists()
 
 
 @pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "baselines" / "configs").glob("*.json")),

@@ -279,7 +279,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
         raise ScodError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
     if req.resume and (out / "run.json").exists():
         old = json.loads((out / "run.json").read_text())
-        if {k: old.get(k) for k in record} != record:
+        if {k: old.get(k) for k in record} != json.loads(json.dumps(record)):  # tuples are JSON lists on disk
             raise ScodError(f"{out} was started with another model, config or data; --resume needs the same "
                             "command (or choose another --out)")
     out.mkdir(parents=True, exist_ok=True)
