@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from scod_bench.core.errors import ConfigError
-from scod_bench.core.spec_paths import splits_dir
 from scod_bench.generation.base_drift import BaseDrift
 from scod_bench.generation.splits import list_splits, load_spec
 
@@ -36,15 +35,6 @@ def test_a_drift_past_the_labellers_tolerance_is_one_clear_error():
         BaseDrift.from_dict({"base_pos_m": [0.001, 0.05]})
     with pytest.raises(ConfigError, match="no field"):
         BaseDrift.from_dict({"base_roll_rad": [0.001, 0.002]})
-
-
-def test_an_sc_experiment_split_refuses_a_base_drift(tmp_path, monkeypatch):
-    src = json.loads((splits_dir() / "v1" / "val.json").read_text())
-    (tmp_path / "v1").mkdir()
-    (tmp_path / "v1" / "val.json").write_text(json.dumps(dict(src, base_drift={"base_pos_m": [0.0001, 0.001]})))
-    monkeypatch.setenv("SCOD_SPLITS_DIR", str(tmp_path))
-    with pytest.raises(ConfigError, match="base_drift applies to procedural splits only"):
-        load_spec("val")
 
 
 def test_train_dr_drift_is_train_dr_with_the_drift_only():

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from scod_bench.core.errors import ConfigError
-from scod_bench.core.spec_paths import splits_dir
 from scod_bench.generation.blocked_change import BlockedChange
 from scod_bench.generation.splits import list_splits, load_spec
 
@@ -38,15 +37,6 @@ def test_a_bad_share_or_range_is_one_clear_error():
         BlockedChange.from_dict({"arm_pan_rad": [0.3, 0.1]})
     with pytest.raises(ConfigError, match="no field"):
         BlockedChange.from_dict({"arm_lift_rad": [0.01, 0.1]})
-
-
-def test_an_sc_experiment_split_refuses_a_blocked_change(tmp_path, monkeypatch):
-    src = json.loads((splits_dir() / "v1" / "val.json").read_text())
-    (tmp_path / "v1").mkdir()
-    (tmp_path / "v1" / "val.json").write_text(json.dumps(dict(src, blocked_change={"share": 0.5})))
-    monkeypatch.setenv("SCOD_SPLITS_DIR", str(tmp_path))
-    with pytest.raises(ConfigError, match="blocked_change applies to procedural splits only"):
-        load_spec("val")
 
 
 def test_train_dr_blocked_is_train_dr_drift_with_the_blocked_change_only():

@@ -9,7 +9,6 @@ from pathlib import Path
 import pytest
 
 from scod_bench.core.errors import ConfigError
-from scod_bench.core.spec_paths import splits_dir
 from scod_bench.generation.object_nudge import ObjectNudge
 from scod_bench.generation.splits import list_splits, load_spec
 
@@ -26,15 +25,6 @@ def test_a_bad_share_or_range_is_one_clear_error():
         ObjectNudge.from_dict({"distance_m": [0.0, 0.05]})
     with pytest.raises(ConfigError, match="no field"):
         ObjectNudge.from_dict({"tilt_rad": [0.01, 0.1]})
-
-
-def test_an_sc_experiment_split_refuses_an_object_nudge(tmp_path, monkeypatch):
-    src = json.loads((splits_dir() / "v1" / "test-id.json").read_text())
-    (tmp_path / "v1").mkdir()
-    (tmp_path / "v1" / "test-id.json").write_text(json.dumps(dict(src, object_nudge={"share": 0.5})))
-    monkeypatch.setenv("SCOD_SPLITS_DIR", str(tmp_path))
-    with pytest.raises(ConfigError, match="object_nudge applies to procedural splits only"):
-        load_spec("test-id")
 
 
 def test_train_dr_nudge_is_train_dr_blocked_with_the_nudge_only():

@@ -1,10 +1,12 @@
 """Split specs: every v1 split loads; the per-index plan is pure and stratified."""
 
 import collections
+import json
 
 import pytest
 
 from scod_bench.core.errors import ConfigError
+from scod_bench.core.spec_paths import splits_dir
 from scod_bench.generation.splits import list_splits, list_variants, load_spec, plan_tuple, target_outcome
 
 V1 = ["train", "train-dr", "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "val", "test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov"]
@@ -70,3 +72,15 @@ def test_an_unknown_or_empty_variant_names_the_known_ones():
         load_spec("test-id", "v1+res512")
     with pytest.raises(ConfigError, match="names no variant"):
         load_spec("test-id", "v1+")
+
+
+@pytest.mark.parametrize("split, field, value", [("val", "base_drift", {"base_pos_m": [0.0001, 0.001]}),
+                                                 ("val", "blocked_change", {"share": 0.5}),
+                                                 ("test-id", "object_nudge", {"share": 0.5})])
+def test_an_sc_experiment_split_refuses_a_procedural_only_change(tmp_path, monkeypatch, split, field, value):
+    src = json.loads((splits_dir() / "v1" / f"{split}.json").read_text())
+    (tmp_path / "v1").mkdir()
+    (tmp_path / "v1" / f"{split}.json").write_text(json.dumps(dict(src, **{field: value})))
+    monkeypatch.setenv("SCOD_SPLITS_DIR", str(tmp_path))
+    with pytest.raises(ConfigError, match=f"{field} applies to procedural splits only"):
+        load_spec(split)
