@@ -39,3 +39,17 @@ def validated_dataclass(cls: type, d: dict, what: str) -> Any:
     obj = cls(**dataclass_fields(cls, d, what))
     obj.validate()
     return obj
+
+
+def check_fraction(what: str, value: float) -> None:
+    """``ConfigError`` unless ``value`` is in [0, 1]; ``what`` names the field (e.g. "object_nudge share")."""
+    if not 0.0 <= value <= 1.0:
+        raise ConfigError(f"{what} {value}: need a fraction in [0, 1]")
+
+
+def check_positive_ranges(section: str, obj: Any, names: tuple[str, ...]) -> None:
+    """``ConfigError`` unless each field ``names`` of ``obj`` is a (low, high) pair with 0 < low <= high."""
+    for name in names:
+        lo, hi = getattr(obj, name)
+        if not 0 < lo <= hi:
+            raise ConfigError(f"{section} {name} {lo, hi}: need 0 < low <= high")

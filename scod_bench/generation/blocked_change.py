@@ -21,8 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scod_bench.core.errors import ConfigError
-from scod_bench.core.jsonable import validated_dataclass
+from scod_bench.core.jsonable import check_fraction, check_positive_ranges, validated_dataclass
 
 
 def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
@@ -43,12 +42,8 @@ class BlockedChange:
     """Base turn (rad), log-uniform in magnitude, random sign."""
 
     def validate(self) -> None:
-        if not 0.0 <= self.share <= 1.0:
-            raise ConfigError(f"blocked_change share {self.share}: need a fraction in [0, 1]")
-        for name in ("arm_pan_rad", "base_pos_m", "base_yaw_rad"):
-            lo, hi = getattr(self, name)
-            if not 0 < lo <= hi:
-                raise ConfigError(f"blocked_change {name} {lo, hi}: need 0 < low <= high")
+        check_fraction("blocked_change share", self.share)
+        check_positive_ranges("blocked_change", self, ("arm_pan_rad", "base_pos_m", "base_yaw_rad"))
 
     def draw(self, rng: np.random.Generator) -> tuple[float, float, float, float]:
         """(dpan rad, dx m, dy m, dyaw rad) for one tuple."""

@@ -17,8 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from scod_bench.core.errors import ConfigError
-from scod_bench.core.jsonable import validated_dataclass
+from scod_bench.core.jsonable import check_fraction, check_positive_ranges, validated_dataclass
 
 
 @dataclass(frozen=True)
@@ -33,12 +32,8 @@ class ObjectNudge:
     """Turn of each moved object about the vertical (rad), uniform, random sign."""
 
     def validate(self) -> None:
-        if not 0.0 <= self.share <= 1.0:
-            raise ConfigError(f"object_nudge share {self.share}: need a fraction in [0, 1]")
-        for name in ("distance_m", "rotation_rad"):
-            lo, hi = getattr(self, name)
-            if not 0 < lo <= hi:
-                raise ConfigError(f"object_nudge {name} {lo, hi}: need 0 < low <= high")
+        check_fraction("object_nudge share", self.share)
+        check_positive_ranges("object_nudge", self, ("distance_m", "rotation_rad"))
 
     @classmethod
     def from_dict(cls, d: dict) -> "ObjectNudge":
