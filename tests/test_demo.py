@@ -32,27 +32,28 @@ def demo_run(tmp_path_factory):
 def test_demo_writes_splits_predictions_reports_leaderboard_figure_map_and_table(demo_run):
     out, summary = demo_run
     assert json.loads((out / "data/v1/6/test-id/manifest.json").read_text())["size"] == 6
-    for model in ("naive", "aligned-subtraction", "diff-unet-small", "flownet-s-small", "raft-small"):
+    for model in ("naive", "aligned-subtraction", "diff-unet-small", "flownet-s-small-diff", "raft-small-diff"):
         assert (out / "predictions" / model / "test-id.jsonl").read_text().count("\n") == 6
         report = json.loads((out / "reports" / model / "test-id.json").read_text())
         assert report["dataset"]["split"] == "test-id" and report["predictions"]["swapped"]
         assert f"| {model} | test-id | 6 |" in summary["table"]
     board = load(out / "leaderboard/leaderboard.json")
     assert sum(e["kind"] == "evaluated" for e in board["entries"]) == 5
-    assert "RAFT-mask small (demo)" in (out / "leaderboard/README.md").read_text()
+    assert "RAFT-mask small + \\|Δ\\| context (demo)" in (out / "leaderboard/README.md").read_text()  # | escaped
     assert (out / "leaderboard/index.html").read_text().startswith("<!DOCTYPE html>")
-    assert (out / "figures/test-id--raft-small.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "figures/test-id--raft-small-diff.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     maps = sorted(p.parent.name for p in (out / "map").glob("*/*/map.png"))
-    assert maps == ["aligned-subtraction", "diff-unet-small", "flownet-s-small", "naive", "oracle", "raft-small"]
+    assert maps == ["aligned-subtraction", "diff-unet-small", "flownet-s-small-diff", "naive", "oracle",
+                    "raft-small-diff"]
     assert (out / "results.md").read_text() == summary["table"]
     assert summary["release"] == {"test-id": "not pinned"}  # a 6-tuple split: the release pins mini and full
-    assert set(summary["map"]) == {"oracle", "naive", "aligned-subtraction", "diff-unet-small", "flownet-s-small",
-                                   "raft-small"}
+    assert set(summary["map"]) == {"oracle", "naive", "aligned-subtraction", "diff-unet-small", "flownet-s-small-diff",
+                                   "raft-small-diff"}
 
 
 def test_demo_rerun_reuses_every_verified_step_and_submits_nothing_new(demo_run):
     out, _ = demo_run
-    pred = out / "predictions/raft-small/test-id.jsonl"
+    pred = out / "predictions/raft-small-diff/test-id.jsonl"
     stamp = pred.stat().st_mtime_ns
     again = run_demo(_cfg(out))
     assert all(s["reused"] for s in again["steps"] if s["step"] != "evaluate"), again["steps"]
@@ -70,7 +71,7 @@ def test_demo_regenerates_a_corrupted_shard_and_redoes_what_depends_on_it(demo_r
     steps = {s["step"]: s["reused"] for s in again["steps"]}
     assert steps["generate v1/test-id (6)"] is False
     assert shard.read_bytes() == good  # tuple i is a pure function of (version, split, i)
-    assert steps["predict raft-small on test-id"] is True  # same manifest, same predictions
+    assert steps["predict raft-small-diff on test-id"] is True  # same manifest, same predictions
 
 
 def test_demo_without_the_shipped_checkpoints_names_the_fix(tmp_path):
