@@ -61,9 +61,9 @@ BASELINES = (
              "thresholds fitted on v1 mini val (baselines/checkpoints)"),
     Baseline("diff-unet-small", "diff-unet-small.pt", "diff-unet small (demo)",
              "difference-aware U-Net, width 16, shipped CPU checkpoint (baselines/checkpoints; baselines/README.md)"),
-    Baseline("flownet-s-small-diff", "flownet-s-small-diff-blocked-216k.pt", "FlowNet-S-mask small + |Δ| input (demo)",
-             "width 0.25, input also |obs1-obs2|; the best shipped FlowNet-S CPU checkpoint (baselines/checkpoints; "
-             "recipe in baselines/README.md)"),
+    Baseline("flownet-s-small-diff", "flownet-s-small-diff-nudge.pt", "FlowNet-S-mask small + |Δ| input (demo)",
+             "width 0.25, input also |obs1-obs2|; the best shipped FlowNet-S CPU checkpoint, trained on "
+             "train-dr-blocked, then train-dr-nudge (baselines/checkpoints; recipe in baselines/README.md)"),
     Baseline("raft-small-diff", "raft-small-diff-nudge4k.pt", "RAFT-mask small + |Δ| context (demo)",
              "RAFT-small widths, context also |obs1-obs2|; the best shipped RAFT CPU checkpoint, trained on "
              "train-dr, then train-dr-drift, train-dr-blocked and train-dr-nudge (baselines/checkpoints; recipe "
