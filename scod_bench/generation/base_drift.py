@@ -25,6 +25,11 @@ from scod_bench.core.errors import ConfigError
 from scod_bench.core.jsonable import validated_dataclass
 
 
+def log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    """A draw from [lo, hi] (0 < lo <= hi) uniform in log scale."""
+    return math.exp(rng.uniform(math.log(lo), math.log(hi)))
+
+
 @dataclass(frozen=True)
 class BaseDrift:
     """Magnitude ranges [low, high] (low > 0) of the drift applied to the second view's base pose."""
@@ -43,9 +48,9 @@ class BaseDrift:
 
     def draw(self, rng: np.random.Generator) -> tuple[float, float, float]:
         """(dx m, dy m, dyaw rad) for one tuple."""
-        r = math.exp(rng.uniform(math.log(self.base_pos_m[0]), math.log(self.base_pos_m[1])))
+        r = log_uniform(rng, *self.base_pos_m)
         a = rng.uniform(-math.pi, math.pi)
-        yaw = math.exp(rng.uniform(math.log(self.base_yaw_rad[0]), math.log(self.base_yaw_rad[1])))
+        yaw = log_uniform(rng, *self.base_yaw_rad)
         return r * math.cos(a), r * math.sin(a), float(rng.choice([-1.0, 1.0])) * yaw
 
     @classmethod

@@ -23,9 +23,7 @@ import numpy as np
 
 from scod_bench.core.jsonable import check_fraction, check_positive_ranges, validated_dataclass
 
-
-def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
-    return math.exp(rng.uniform(math.log(lo), math.log(hi)))
+from .base_drift import log_uniform
 
 
 @dataclass(frozen=True)
@@ -47,9 +45,9 @@ class BlockedChange:
 
     def draw(self, rng: np.random.Generator) -> tuple[float, float, float, float]:
         """(dpan rad, dx m, dy m, dyaw rad) for one tuple."""
-        pan = float(rng.choice([-1.0, 1.0])) * _log_uniform(rng, *self.arm_pan_rad)
-        r, a = _log_uniform(rng, *self.base_pos_m), rng.uniform(-math.pi, math.pi)
-        yaw = float(rng.choice([-1.0, 1.0])) * _log_uniform(rng, *self.base_yaw_rad)
+        pan = float(rng.choice([-1.0, 1.0])) * log_uniform(rng, *self.arm_pan_rad)
+        r, a = log_uniform(rng, *self.base_pos_m), rng.uniform(-math.pi, math.pi)
+        yaw = float(rng.choice([-1.0, 1.0])) * log_uniform(rng, *self.base_yaw_rad)
         return pan, r * math.cos(a), r * math.sin(a), yaw
 
     @classmethod
