@@ -25,21 +25,46 @@ def test_a_bad_share_or_range_is_one_clear_error():
         ObjectNudge.from_dict({"distance_m": [0.0, 0.05]})
     with pytest.raises(ConfigError, match="no field"):
         ObjectNudge.from_dict({"tilt_rad": [0.01, 0.1]})
+    with pytest.raises(ConfigError, match="scale 'linear': choose from"):
+        ObjectNudge.from_dict({"scale": "linear"})
+    with pytest.raises(ConfigError, match=r"objects \(0, 2\): need 1 <= min <= max"):
+        ObjectNudge.from_dict({"objects": [0, 2]})
+
+
+def test_log_scale_draws_centre_on_the_geometric_mean_of_the_range():
+    import numpy as np
+
+    from scod_bench.generation.procedural import _draw
+
+    rng = np.random.default_rng(0)
+    log = [_draw(rng, (0.008, 0.08), "log") for _ in range(4000)]
+    flat = [_draw(rng, (0.008, 0.08), "uniform") for _ in range(4000)]
+    assert min(log) >= 0.008 and max(log) <= 0.08
+    assert np.median(log) == pytest.approx((0.008 * 0.08) ** 0.5, rel=0.05)  # 0.0253 m
+    assert np.median(flat) == pytest.approx(0.044, rel=0.05)
 
 
 def test_train_dr_nudge_is_train_dr_blocked_with_the_nudge_only():
-    assert [n for n in list_splits("v1") if load_spec(n).object_nudge is not None] == ["train-dr-nudge"]
+    assert [n for n in list_splits("v1") if load_spec(n).object_nudge is not None] == ["train-dr-nudge", "train-dr-nudge-small"]
     nudge, blocked = load_spec("train-dr-nudge"), load_spec("train-dr-blocked")
     assert nudge.object_nudge == ObjectNudge()  # the JSON spells out the documented defaults
     assert replace(nudge, name="train-dr-blocked", object_nudge=None) == blocked
 
 
-def test_nudged_moved_tuples_move_their_objects_little_and_stay_moved(tmp_path):
+def test_train_dr_nudge_small_is_train_dr_nudge_with_smaller_one_object_nudges():
+    small, nudge = load_spec("train-dr-nudge-small"), load_spec("train-dr-nudge")
+    assert small.object_nudge == ObjectNudge(share=0.75, distance_m=(0.008, 0.08), rotation_rad=(0.01, 0.35),
+                                             scale="log", objects=(1, 1))
+    assert replace(small, name="train-dr-nudge", object_nudge=ObjectNudge()) == nudge
+
+
+@pytest.mark.parametrize("split", ["train-dr-nudge", "train-dr-nudge-small"])
+def test_nudged_moved_tuples_move_their_objects_little_and_stay_moved(tmp_path, split):
     import pyarrow.parquet as pq
 
     from scod_bench.generation.generate import GenerateRequest, generate_split
 
-    generate_split(GenerateRequest(load_spec("train-dr-nudge"), "custom", 18, tmp_path), progress=False)
+    generate_split(GenerateRequest(load_spec(split), "custom", 18, tmp_path), progress=False)
     rows = pq.read_table(next((tmp_path / "data").glob("*.parquet"))).to_pylist()
     moved = [json.loads(r["diagnostics"]) for r in rows if r["outcome"] == 2]
     kinds = [d["object_move"] for d in moved]

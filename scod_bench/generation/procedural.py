@@ -28,7 +28,7 @@ from scod_bench.sim.session import SimSession
 from scod_bench.sim.start import REACH, base_pose_free, sample_start
 from scod_bench.sim.state import StartState
 
-from .base_drift import BaseDrift
+from .base_drift import BaseDrift, log_uniform
 from .blocked_change import BlockedChange
 from .object_nudge import ObjectNudge
 from .experiment import GENERATOR_VERSION, ExperimentConfig, scene_meta
@@ -46,6 +46,10 @@ class ProceduralConfig:
     """|bearing| of scattered objects relative to the arm direction."""
     move_distance: tuple[float, float] = (0.06, 0.30)
     move_rotation: tuple[float, float] = (0.3, math.pi)
+    move_scale: str = "uniform"
+    """How move distance and rotation are drawn: "uniform", or "log" (uniform in log scale)."""
+    move_objects: tuple[int, int] = (1, 3)
+    """How many visible objects a moved tuple moves, [min, max]."""
     base_shift: tuple[float, float] = (0.15, 0.8)
     base_turn: tuple[float, float] = (0.15, 1.2)
     arm_pan: tuple[float, float] = (0.3, 0.9)
@@ -111,8 +115,13 @@ def _blocked_robot(rng, layout: HomeLayout, start: StartState, change: BlockedCh
     raise SamplingError("could not apply a blocked-scale change at a free pose; try another seed")
 
 
+def _draw(rng, bounds: tuple[float, float], scale: str) -> float:
+    """One draw from [low, high]: uniform, or uniform in log scale (``scale == "log"``); one ``rng`` call."""
+    return log_uniform(rng, *bounds) if scale == "log" else rng.uniform(*bounds)
+
+
 def _moved_objects(rng, start: StartState, visible: list[str], pcfg: ProceduralConfig, layout: HomeLayout):
-    k = min(len(visible), int(rng.integers(1, 4)))
+    k = min(len(visible), int(rng.integers(pcfg.move_objects[0], pcfg.move_objects[1] + 1)))
     names = [visible[i] for i in rng.choice(len(visible), size=k, replace=False)]
     obstacles = layout.obstacles()
     out = []
@@ -121,11 +130,11 @@ def _moved_objects(rng, start: StartState, visible: list[str], pcfg: ProceduralC
             out.append(o)
             continue
         for _ in range(10):
-            d, a = rng.uniform(*pcfg.move_distance), rng.uniform(-math.pi, math.pi)
+            d, a = _draw(rng, pcfg.move_distance, pcfg.move_scale), rng.uniform(-math.pi, math.pi)
             px, py = o.x + d * math.cos(a), o.y + d * math.sin(a)
             if all(ob.distance_to(px, py) > o.radius + 0.02 for ob in obstacles):
                 break
-        rot = rng.choice([-1, 1]) * rng.uniform(*pcfg.move_rotation)
+        rot = rng.choice([-1, 1]) * _draw(rng, pcfg.move_rotation, pcfg.move_scale)
         out.append(o.moved_to(px, py, o.z, o.yaw + rot, o.support))
     return replace(start, objects=tuple(out), info={"displaced": sorted(names)})
 
@@ -181,7 +190,8 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
             if not visible:
                 continue
             nudged = nudge is not None and nudge_rng.uniform() < nudge.share
-            moves = replace(pcfg, move_distance=nudge.distance_m, move_rotation=nudge.rotation_rad) if nudged else pcfg
+            moves = replace(pcfg, move_distance=nudge.distance_m, move_rotation=nudge.rotation_rad,
+                            move_scale=nudge.scale, move_objects=nudge.objects) if nudged else pcfg
             second = _moved_objects(rng, start, visible, moves, layout)
             if drift is not None:
                 second = _drifted(second, drift, drift_rng)
