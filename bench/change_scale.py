@@ -11,7 +11,9 @@ fraction; where recorded (SC-experiments), the median shoulder-pan / base-shift 
 difference; where recorded (``train-dr-blocked``), the share of blocked-scale changes and their
 median changed-pixel fraction. An SC-experiment's arm mostly nudges what it moves; from every
 moved object of every *moved* tuple: the median displacement (m), rotation (deg) and mask1 xor
-mask2 pixels, and where recorded (``train-dr-nudge``) the share of nudged tuples.
+mask2 pixels; the share of moved tuples whose largest displacement is under 2 cm (the moves a
+model most often reads as free space); and where recorded (``train-dr-nudge``) the share of nudged
+tuples.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from split_table import print_split_table  # noqa: E402
 
 from scod_bench.evaluation.metrics import DIFFERENT, MOVED  # noqa: E402
+
+SMALL_MOVE_M = 0.02  # a moved tuple whose largest object displacement is under this is a small move
 
 
 def _diagnostics(split_dir: Path, outcome: int) -> list[dict]:
@@ -63,6 +67,8 @@ def scale(split_dir: Path) -> dict[str, float | int | None]:
     out["move_m_median"] = _median([o["displacement_m"] for o in objs])
     out["turn_deg_median"] = _median([o["rotation_deg"] for o in objs])
     out["xor_px_median"] = _median([o["xor_pixels"] for o in objs])
+    largest = [max((d["objects"][n]["displacement_m"] for n in d.get("moved_objects", [])), default=0.0) for d in moved]
+    out["under_2cm_share"] = round(float(np.mean(np.array(largest) < SMALL_MOVE_M)), 4) if largest else None
     kinds = [d["object_move"] for d in moved if "object_move" in d]
     out["nudge_share"] = round(kinds.count("nudge") / len(kinds), 4) if kinds else None
     return out
