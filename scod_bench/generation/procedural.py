@@ -85,6 +85,7 @@ def _scatter(rng, layout: HomeLayout, start: StartState, pcfg: ProceduralConfig)
 
 
 def _moved_robot(rng, layout: HomeLayout, start: StartState, pcfg: ProceduralConfig) -> StartState:
+    obstacles = layout.obstacles()
     for _ in range(pcfg.max_attempts):
         x, y, yaw = start.base
         joints = dict(start.joints)
@@ -97,19 +98,20 @@ def _moved_robot(rng, layout: HomeLayout, start: StartState, pcfg: ProceduralCon
         else:  # swing the arm
             pan = joints["shoulder_pan_joint"] + rng.choice([-1, 1]) * rng.uniform(*pcfg.arm_pan)
             joints["shoulder_pan_joint"] = float(np.clip(pan, -1.5, 1.5))
-        if base_pose_free(layout, x, y, layout.obstacles(), start.objects, 0.02):
+        if base_pose_free(layout, x, y, obstacles, start.objects, 0.02):
             return replace(start, base=(x, y, yaw), joints=joints, info={"robot_change": ["drive", "turn", "arm"][mode]})
     raise SamplingError("could not move the robot to a free pose; try another seed")
 
 
 def _blocked_robot(rng, layout: HomeLayout, start: StartState, change: BlockedChange, pcfg: ProceduralConfig) -> StartState:
     """``start`` with the arm panned and the base shifted and turned by one draw of ``change``."""
+    obstacles = layout.obstacles()
     for _ in range(pcfg.max_attempts):
         dpan, dx, dy, dyaw = change.draw(rng)
         x, y, yaw = start.base
         joints = dict(start.joints)
         joints["shoulder_pan_joint"] = float(np.clip(joints["shoulder_pan_joint"] + dpan, -1.5, 1.5))
-        if base_pose_free(layout, x + dx, y + dy, layout.obstacles(), start.objects, 0.02):
+        if base_pose_free(layout, x + dx, y + dy, obstacles, start.objects, 0.02):
             info = {"robot_change": "blocked", "blocked_change": [round(v, 7) for v in (dpan, dx, dy, dyaw)]}
             return replace(start, base=(x + dx, y + dy, yaw + dyaw), joints=joints, info=info)
     raise SamplingError("could not apply a blocked-scale change at a free pose; try another seed")
@@ -159,9 +161,9 @@ def run_procedural_tuple(session: SimSession, layout: HomeLayout, seed: int, cfg
     decision from its own stream too)."""
     session.load(layout)
     rng = rng_for("procedural", seed)
-    drift_rng = rng_for("base-drift", seed)
-    blocked_rng = rng_for("blocked-change", seed)
-    nudge_rng = rng_for("object-nudge", seed)
+    drift_rng = rng_for("base-drift", seed) if drift is not None else None  # each change its own stream
+    blocked_rng = rng_for("blocked-change", seed) if blocked is not None else None
+    nudge_rng = rng_for("object-nudge", seed) if nudge is not None else None
     if outcome is None:
         outcome = OUTCOMES[int(rng.integers(3))]
     if outcome not in OUTCOMES:
