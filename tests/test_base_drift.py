@@ -1,10 +1,8 @@
 """Base drift (train-dr-drift): the second view of a procedural free-space or moved tuple is rendered
 from the base pose an SC-experiment's two orders leave behind, not from the very same pose."""
 
-import importlib.util
 import json
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,11 +10,9 @@ import pytest
 from scod_bench.core.errors import ConfigError
 from scod_bench.generation.base_drift import BaseDrift
 from scod_bench.generation.splits import list_splits, load_spec
+from bench_scripts import load_bench
 
-_spec = importlib.util.spec_from_file_location(
-    "identical_residual", Path(__file__).resolve().parents[1] / "bench" / "identical_residual.py")
-identical_residual = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(identical_residual)
+identical_residual = load_bench("identical_residual")
 
 
 def test_drift_draws_stay_in_the_spec_ranges_and_repeat_per_seed():

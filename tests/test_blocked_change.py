@@ -1,10 +1,8 @@
 """Blocked-scale changes (train-dr-blocked): a share of procedural *different* tuples change the robot
 only as much as an SC-experiment's blocked order leaves it, not by a drive, turn or arm swing."""
 
-import importlib.util
 import json
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,11 +10,9 @@ import pytest
 from scod_bench.core.errors import ConfigError
 from scod_bench.generation.blocked_change import BlockedChange
 from scod_bench.generation.splits import list_splits, load_spec
+from bench_scripts import load_bench
 
-_spec = importlib.util.spec_from_file_location(
-    "change_scale", Path(__file__).resolve().parents[1] / "bench" / "change_scale.py")
-change_scale = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(change_scale)
+change_scale = load_bench("change_scale")
 
 
 def test_blocked_draws_stay_in_the_spec_ranges_and_repeat_per_seed():

@@ -1,21 +1,16 @@
 """bench/free_space_errors.py: where predictions on identical tuples lie, on a generated split."""
 
-import importlib.util
-from pathlib import Path
 
 import pytest
+from bench_scripts import load_bench
 
 from scod_bench.evaluation.predictions import PredictionWriter
 
-REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def tool():
-    spec = importlib.util.spec_from_file_location("free_space_errors", REPO / "bench" / "free_space_errors.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_bench("free_space_errors")
 
 
 def _write(path, ids, make):

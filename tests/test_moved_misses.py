@@ -1,23 +1,18 @@
 """bench/moved_misses.py: moved tuples a predictor misses, binned by how far their objects moved."""
 
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
+from bench_scripts import load_bench
 
 from scod_bench.evaluation.evaluate import load_ground_truth
 from scod_bench.evaluation.predictions import PredictionWriter
 
-REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def tool():
-    spec = importlib.util.spec_from_file_location("moved_misses", REPO / "bench" / "moved_misses.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_bench("moved_misses")
 
 
 def _write(path, gt, masks):

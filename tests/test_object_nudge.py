@@ -1,21 +1,17 @@
 """Object nudges (train-dr-nudge): a share of procedural *moved* tuples move their objects only as far as
 an SC-experiment's arm pushes them, and the labeller still calls them moved."""
 
-import importlib.util
 import json
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 
 from scod_bench.core.errors import ConfigError
 from scod_bench.generation.object_nudge import ObjectNudge
 from scod_bench.generation.splits import list_splits, load_spec
+from bench_scripts import load_bench
 
-_spec = importlib.util.spec_from_file_location(
-    "change_scale", Path(__file__).resolve().parents[1] / "bench" / "change_scale.py")
-change_scale = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(change_scale)
+change_scale = load_bench("change_scale")
 
 
 def test_a_bad_share_or_range_is_one_clear_error():

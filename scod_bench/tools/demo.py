@@ -61,9 +61,10 @@ BASELINES = (
              "thresholds fitted on v1 mini val (baselines/checkpoints)"),
     Baseline("diff-unet-small", "diff-unet-small.pt", "diff-unet small (demo)",
              "difference-aware U-Net, width 16, shipped CPU checkpoint (baselines/checkpoints; baselines/README.md)"),
-    Baseline("flownet-s-small-diff", "flownet-s-small-diff-nudge.pt", "FlowNet-S-mask small + |Δ| input (demo)",
+    Baseline("flownet-s-small-diff", "flownet-s-small-diff-nudge-small.pt", "FlowNet-S-mask small + |Δ| input (demo)",
              "width 0.25, input also |obs1-obs2|; the best shipped FlowNet-S CPU checkpoint, trained on "
-             "train-dr-blocked, then train-dr-nudge (baselines/checkpoints; recipe in baselines/README.md)"),
+             "train-dr-blocked, then train-dr-nudge and train-dr-nudge-small (baselines/checkpoints; recipe in "
+             "baselines/README.md)"),
     Baseline("raft-small-diff", "raft-small-diff-nudge-small.pt", "RAFT-mask small + |Δ| context (demo)",
              "RAFT-small widths, context also |obs1-obs2|; the best shipped RAFT CPU checkpoint, trained on "
              "train-dr, then train-dr-drift, train-dr-blocked, train-dr-nudge and train-dr-nudge-small "
