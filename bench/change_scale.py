@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from split_table import print_split_table  # noqa: E402
-from moved_misses import largest_moves  # noqa: E402
+from moved_misses import largest_move  # noqa: E402
 
 from scod_bench.evaluation.metrics import DIFFERENT, MOVED  # noqa: E402
 
@@ -68,7 +68,7 @@ def scale(split_dir: Path) -> dict[str, float | int | None]:
     out["move_m_median"] = _median([o["displacement_m"] for o in objs])
     out["turn_deg_median"] = _median([o["rotation_deg"] for o in objs])
     out["xor_px_median"] = _median([o["xor_pixels"] for o in objs])
-    largest = list(largest_moves(split_dir).values())
+    largest = [largest_move(d) for d in moved]
     out["under_2cm_share"] = round(float(np.mean(np.array(largest) < SMALL_MOVE_M)), 4) if largest else None
     kinds = [d["object_move"] for d in moved if "object_move" in d]
     out["nudge_share"] = round(kinds.count("nudge") / len(kinds), 4) if kinds else None

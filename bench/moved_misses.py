@@ -20,11 +20,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scod_bench.evaluation.evaluate import evaluate_with_scores, load_ground_truth  # noqa: E402
+from scod_bench.evaluation.evaluate import GroundTruth, evaluate_with_scores, load_ground_truth  # noqa: E402
 from scod_bench.evaluation.metrics import DIFFERENT, IDENTICAL, MOVED  # noqa: E402
 
 BIN_EDGES_M = (0.0, 0.015, 0.02, 0.03, 0.05, 0.10, float("inf"))
 """Largest-displacement bins (m): [0, 1.5 cm), [1.5, 2), [2, 3), [3, 5), [5, 10), >= 10 cm."""
+
+
+def largest_move(diagnostics: dict) -> float:
+    """Largest displacement (m) among a moved tuple's moved objects (its labeller ``diagnostics``)."""
+    return max((diagnostics["objects"][n]["displacement_m"] for n in diagnostics.get("moved_objects", [])), default=0.0)
 
 
 def largest_moves(split_dir: Path) -> dict[str, float]:
@@ -35,8 +40,7 @@ def largest_moves(split_dir: Path) -> dict[str, float]:
     for shard in sorted((split_dir / "data").glob("*.parquet")):
         for r in pq.read_table(shard, columns=["id", "outcome", "diagnostics"]).to_pylist():
             if r["outcome"] == MOVED:
-                d = json.loads(r["diagnostics"])
-                out[r["id"]] = max((d["objects"][n]["displacement_m"] for n in d.get("moved_objects", [])), default=0.0)
+                out[r["id"]] = largest_move(json.loads(r["diagnostics"]))
     return out
 
 
@@ -44,9 +48,10 @@ def _bin_name(lo: float, hi: float) -> str:
     return f">= {100 * lo:g} cm" if hi == float("inf") else f"{100 * lo:g}-{100 * hi:g} cm"
 
 
-def misses(pred_path: Path, split_dir: Path, moves: dict[str, float]) -> list[dict]:
-    """One row per displacement bin: tuples, share read identical / different, mean pair IoU (None if empty)."""
-    _, scores = evaluate_with_scores(pred_path, load_ground_truth(split_dir))
+def misses(pred_path: Path, data: Path | GroundTruth, moves: dict[str, float]) -> list[dict]:
+    """One row per displacement bin: tuples, share read identical / different, mean pair IoU (None if empty).
+    ``data``: the split directory, or its ground truth already loaded (several predictions files)."""
+    _, scores = evaluate_with_scores(pred_path, data)
     index = {t: i for i, t in enumerate(scores.ids)}
     ids = [t for t in moves if t in index]
     disp = np.array([moves[t] for t in ids])
@@ -69,10 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("predictions", nargs="+", type=Path, help="predictions files (JSONL) of that split")
     ap.add_argument("--json", type=Path, help="also write the rows as JSON")
     args = ap.parse_args(argv)
-    moves = largest_moves(args.split)
+    moves, gt = largest_moves(args.split), load_ground_truth(args.split)
     out = {}
     for p in args.predictions:
-        rows = out[str(p)] = misses(p, args.split, moves)
+        rows = out[str(p)] = misses(p, gt, moves)
         print(f"\n{p.name}\n\n| largest move | tuples | read identical | read different | mean pair IoU |\n|---|---|---|---|---|")
         for r in rows:
             cells = ["–" if r[k] is None else f"{r[k]:g}" for k in ("tuples", "read_identical", "read_different", "mean_pair_iou")]

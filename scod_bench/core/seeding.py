@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import zlib
 
 import numpy as np
@@ -23,3 +24,8 @@ def rng_for(*parts: int | str) -> np.random.Generator:
 def derive_seed(*parts: int | str) -> int:
     """A 63-bit integer seed derived from ``parts`` (e.g. version, split, index)."""
     return int(rng_for(*parts).integers(0, 2**63 - 1))
+
+
+def log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    """A draw from [lo, hi] (0 < lo <= hi) uniform in log scale; one ``rng.uniform`` call."""
+    return math.exp(rng.uniform(math.log(lo), math.log(hi)))

@@ -23,11 +23,7 @@ import numpy as np
 
 from scod_bench.core.errors import ConfigError
 from scod_bench.core.jsonable import validated_dataclass
-
-
-def log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
-    """A draw from [lo, hi] (0 < lo <= hi) uniform in log scale."""
-    return math.exp(rng.uniform(math.log(lo), math.log(hi)))
+from scod_bench.core.seeding import log_uniform
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scod_bench.core.jsonable import check_fraction, check_positive_ranges, validated_dataclass
-
-from .base_drift import log_uniform
+from scod_bench.core.seeding import log_uniform
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from scod_bench.core.errors import SamplingError
-from scod_bench.core.seeding import rng_for
+from scod_bench.core.seeding import log_uniform, rng_for
 from scod_bench.core.tuples import OUTCOMES, SCTuple
 from scod_bench.core.versions import software_versions
 from scod_bench.sim.layout import HomeLayout, ObjectSpec
@@ -28,7 +28,7 @@ from scod_bench.sim.session import SimSession
 from scod_bench.sim.start import REACH, base_pose_free, sample_start
 from scod_bench.sim.state import StartState
 
-from .base_drift import BaseDrift, log_uniform
+from .base_drift import BaseDrift
 from .blocked_change import BlockedChange
 from .object_nudge import ObjectNudge
 from .experiment import GENERATOR_VERSION, ExperimentConfig, scene_meta
