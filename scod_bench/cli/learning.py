@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from scod_bench.models.tta import VIEW_SETS
+
 
 def cmd_train(args) -> int:
     from scod_bench.models.train import TrainRequest, read_config_file, train
@@ -27,22 +29,29 @@ def cmd_predict(args) -> int:
     from scod_bench.models.predict import PredictRequest, predict
 
     res = predict(PredictRequest(args.model, args.checkpoint, args.data, args.out, args.swap, args.batch_size,
-                                 args.device, args.threads), progress=not args.quiet)
-    print(f"{args.out}: {res['tuples']} predictions by {res['model']} ({res['ms_per_pair']:.1f} ms per pair)")
+                                 args.device, args.threads, args.tta), progress=not args.quiet)
+    views = "" if res["tta"] == "none" else f", test-time views {res['tta']}"
+    print(f"{args.out}: {res['tuples']} predictions by {res['model']}{views} ({res['ms_per_pair']:.1f} ms per pair)")
     return 0
 
 
 def cmd_calibrate(args) -> int:
-    from scod_bench.models.calibrate import calibrate_checkpoint
+    from scod_bench.models.calibrate import calibrate_checkpoint, choose_views
 
     if args.threads:
         import torch
 
         torch.set_num_threads(args.threads)
-    res = calibrate_checkpoint(args.checkpoint, args.val, args.out, args.device)
-    c, v, p = res["cleanup"], res["val"], res["val_plain"]
     fmt = lambda m: (f"movable IoU {m['movable_iou']:.3f}, immovable {100 * m['immovable_accuracy']:.1f} %, "  # noqa: E731
                      f"free space {100 * m['free_space_accuracy']:.1f} %")
+    if args.fit == "views":
+        res = choose_views(args.checkpoint, args.val, args.out, args.device)
+        print(f"{args.out}: {res['model']} with test-time views {res['views']}")
+        for views, m in res["val"].items():
+            print(f"  val, {views + ':':<10} {fmt(m)}, balanced {100 * m['balanced_accuracy']:.1f} %")
+        return 0
+    res = calibrate_checkpoint(args.checkpoint, args.val, args.out, args.device)
+    c, v, p = res["cleanup"], res["val"], res["val_plain"]
     print(f"{args.out}: {res['model']} with threshold {c['threshold']:g}, min blob area {c['min_area']} px")
     print(f"  val, threshold 0.5: {fmt(p)}")
     print(f"  val, fitted:        {fmt(v)}")
@@ -88,20 +97,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("--data", type=Path, required=True, help="split directory")
     pr.add_argument("--out", type=Path, required=True, help="predictions .jsonl to write")
     pr.add_argument("--swap", action="store_true", help="also predict on swapped inputs (order-swap consistency)")
+    pr.add_argument("--tta", choices=VIEW_SETS, default=None,
+                    help="test-time views averaged with the plain one: flip (mirrored), swap (inputs in the other "
+                         "order; not with --swap) or both; default: the checkpoint's (calibrate --fit views), else none")
     pr.add_argument("--batch-size", type=int, default=16, help="default: 16")
     pr.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
     pr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     pr.add_argument("--quiet", action="store_true", help="no progress bar")
     pr.set_defaults(func=cmd_predict)
 
-    cb = sub.add_parser("calibrate", help="fit a mask threshold and minimum blob area on val (a checkpoint copy)",
+    cb = sub.add_parser("calibrate", help="fit a mask threshold and blob floor, or test-time views, on val (a checkpoint copy)",
                         description="Predict the mask probabilities of CHECKPOINT's model on VAL once, score a grid "
-                                    "of probability thresholds x minimum connected-component areas with the "
+                                    "of probability thresholds x minimum connected-component areas (--fit cleanup) "
+                                    "or the test-time view sets none, flip, swap, flip+swap (--fit views) with the "
                                     "evaluator (mean of the three headline metrics) and write OUT: the same weights "
-                                    "with the chosen post-processing, which predict applies.")
+                                    "with the chosen setting, which predict applies.")
     cb.add_argument("--checkpoint", type=Path, required=True, help="a model.pt")
     cb.add_argument("--val", type=Path, required=True, help="the validation split to fit on (never a test split)")
     cb.add_argument("--out", type=Path, required=True, help="calibrated checkpoint to write")
+    cb.add_argument("--fit", choices=("cleanup", "views"), default="cleanup",
+                    help="what to fit: the mask threshold and blob floor, or the test-time views (default: cleanup)")
     cb.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
     cb.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     cb.set_defaults(func=cmd_calibrate)

@@ -1,4 +1,5 @@
-"""Mask post-processing fitted on ``val`` (``scod-bench calibrate``): threshold and minimum blob area.
+"""Inference settings fitted on ``val`` (``scod-bench calibrate``): mask threshold and minimum blob
+area (``--fit cleanup``), or the test-time views (``--fit views``, ``tta.TestTimeViews``).
 
 A learned mask model outputs per-pixel logits; ``predict`` turns them into masks with
 ``sigmoid > 0.5``, and the evaluator reads the outcome from the masks' coverage. A few spurious
@@ -7,7 +8,9 @@ probability threshold and drops 8-connected components smaller than ``min_area``
 each mask on its own. ``calibrate`` predicts the probabilities on ``val`` once, scores every grid
 point with the evaluator (mean of the three headline metrics, as naive subtraction's τ is chosen)
 and writes a copy of the checkpoint with the chosen cleanup under ``"postprocess"``; ``load_model``
-attaches it to the model and ``predict`` applies it. The weights are not touched.
+attaches it to the model and ``predict`` applies it. The weights are not touched. ``choose_views``
+scores the four view sets of ``tta.VIEW_SETS`` (threshold 0.5) the same way and writes the chosen
+one under ``"tta"``.
 """
 
 from __future__ import annotations
@@ -48,28 +51,59 @@ class MaskCleanup:
         return flat.reshape(masks.shape)
 
 
-def _probabilities(model, data: Path, device: str, batch_size: int = 16) -> tuple[list[str], np.ndarray]:
-    """ids and float32 (n, 2, H, W) sigmoid probabilities of ``model`` on the split in ``data``."""
-    import torch
-
+def _batches(model, data: Path, device: str, batch_size: int = 16):
+    """(ids, a, b) per batch of the split in ``data``, with ``model`` moved to ``device`` in eval mode."""
     from scod_bench.data.torch_dataset import SCODDataset
 
-    from .base import final_logits
-    from .checkpoint import autocast_for
+    import torch
 
     ds = SCODDataset(data)
-    model = model.to(device).eval()
+    model.to(device).eval()
+    for start in range(0, len(ds), batch_size):
+        items = [ds[i] for i in range(start, min(start + batch_size, len(ds)))]
+        yield ([it["id"] for it in items], torch.stack([it["obs1"] for it in items]).to(device),
+               torch.stack([it["obs2"] for it in items]).to(device))
+
+
+def _probabilities(model, data: Path, device: str) -> tuple[list[str], np.ndarray]:
+    """ids and float32 (n, 2, H, W) sigmoid probabilities of ``model`` (over its test-time views) on ``data``."""
+    import torch
+
+    from .tta import probabilities
+
     ids, out = [], []
     with torch.no_grad():
-        for start in range(0, len(ds), batch_size):
-            items = [ds[i] for i in range(start, min(start + batch_size, len(ds)))]
-            a = torch.stack([it["obs1"] for it in items]).to(device)
-            b = torch.stack([it["obs2"] for it in items]).to(device)
-            with autocast_for(a.device):
-                logits = final_logits(model(a, b))
-            out.append(torch.sigmoid(logits.float()).cpu().numpy())
-            ids += [it["id"] for it in items]
+        for batch_ids, a, b in _batches(model, data, device):
+            out.append(probabilities(model, a, b).cpu().numpy())
+            ids += batch_ids
     return ids, np.concatenate(out)
+
+
+def fit_views(model, val: Path, device: str = "cpu") -> tuple[Any, dict[str, dict[str, Any]]]:
+    """(best ``tta.TestTimeViews``, val metrics per view set), from four passes over ``val``; masks as
+    ``predict`` makes them (threshold 0.5, or the model's fitted ``postprocess``).
+
+    The objective is ``calibrate``'s; on a tie the view set with fewer passes wins (``VIEW_SETS`` order)."""
+    import torch
+
+    from .tta import PASSES, VIEW_SETS, TestTimeViews, average, view_probabilities
+
+    sets = [TestTimeViews.parse(n) for n in VIEW_SETS]
+    cleanup = getattr(model, "postprocess", None) or MaskCleanup()
+    ids: list[str] = []
+    masks: dict[str, list[np.ndarray]] = {v.name: [] for v in sets}
+    with torch.no_grad():
+        for batch_ids, a, b in _batches(model, val, device):
+            passes = view_probabilities(model, a, b, PASSES)
+            for v in sets:
+                masks[v.name].append(cleanup.apply(average(passes, v).cpu().numpy()))
+            ids += batch_ids
+    table = {v.name: _score(ids, np.concatenate(masks[v.name]), val) for v in sets}
+    best = sets[0]
+    for v in sets[1:]:
+        if _objective(table[v.name]) > _objective(table[best.name]) + 1e-12:
+            best = v
+    return best, table
 
 
 def _score(ids: list[str], masks: np.ndarray, data: Path) -> dict[str, Any]:
@@ -115,3 +149,17 @@ def calibrate_checkpoint(checkpoint: Path, val: Path, out: Path, device: str = "
     ckpt["postprocess_fitted_on"] = str(val)
     save_atomic(ckpt, out)
     return {"model": name, "cleanup": dataclasses.asdict(cleanup), "val": metrics, "val_plain": plain}
+
+
+def choose_views(checkpoint: Path, val: Path, out: Path, device: str = "cpu") -> dict[str, Any]:
+    """Pick the test-time views of ``checkpoint``'s model on ``val`` and write ``out`` (same weights + ``"tta"``)."""
+    from .checkpoint import flush_denormals, load_checkpoint, load_model, save_atomic
+
+    model, name = load_model(None, checkpoint)
+    with flush_denormals(device == "cpu"):
+        views, table = fit_views(model, val, device)
+    ckpt = load_checkpoint(checkpoint)
+    ckpt["tta"] = dataclasses.asdict(views)
+    ckpt["tta_fitted_on"] = str(val)
+    save_atomic(ckpt, out)
+    return {"model": name, "views": views.name, "val": table}

@@ -66,6 +66,10 @@ def load_model(name: str | None, checkpoint: str | Path | None, overrides: dict[
         from .calibrate import MaskCleanup
 
         model.postprocess = MaskCleanup(**ckpt["postprocess"])
+    if ckpt.get("tta"):  # test-time views chosen by scod-bench calibrate --fit views; predict averages them
+        from .tta import TestTimeViews
+
+        model.tta = TestTimeViews(**ckpt["tta"])
     return model, ckpt["model"]
 
 

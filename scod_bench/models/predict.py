@@ -2,7 +2,7 @@
 
 Masks are ``sigmoid(logits) > 0.5`` of the model's final full-resolution output (or the
 threshold and minimum blob area ``scod-bench calibrate`` fitted on ``val``, where the checkpoint
-has them);
+has them), averaged over the checkpoint's test-time views or ``tta`` (``tta.TestTimeViews``);
 no ``outcome`` field is written, so the evaluator reads the outcome from the
 masks with its documented rule. With ``swap`` the model also runs on
 (obs2, obs1) and the file carries ``swapped`` for the order-swap score.
@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from scod_bench.core.errors import ConfigError
 from scod_bench.evaluation.predictions import PredictionWriter
 
 
@@ -29,19 +30,16 @@ class PredictRequest:
     batch_size: int = 16
     device: str = "cpu"
     threads: int | None = None
+    tta: str | None = None
+    """Test-time views (``tta.VIEW_SETS``); None: the checkpoint's, else none."""
 
 
 def predict_masks(model, a, b):
-    """B x 2 x H x W bool numpy masks: sigmoid(final logits) > 0.5 for inputs (a, b), or the model's
-    fitted ``postprocess`` (``calibrate.MaskCleanup``) where its checkpoint has one."""
-    import torch
+    """B x 2 x H x W bool numpy masks: sigmoid(final logits) > 0.5 for inputs (a, b), averaged over the
+    model's test-time views (``tta``), or its fitted ``postprocess`` (``calibrate.MaskCleanup``)."""
+    from .tta import probabilities
 
-    from .base import final_logits
-    from .checkpoint import autocast_for
-
-    with autocast_for(a.device):
-        logits = final_logits(model(a, b))
-    probs = torch.sigmoid(logits.float())
+    probs = probabilities(model, a, b)
     cleanup = getattr(model, "postprocess", None)
     if cleanup is not None:
         return cleanup.apply(probs.cpu().numpy())
@@ -79,10 +77,17 @@ def predict(req: PredictRequest, progress: bool = True) -> dict[str, Any]:
     import torch
 
     from .checkpoint import flush_denormals, load_model
+    from .tta import TestTimeViews
 
     if req.threads:
         torch.set_num_threads(req.threads)
     model, name = load_model(req.model, req.checkpoint)
+    if req.tta is not None:
+        model.tta = TestTimeViews.parse(req.tta)
+    views = getattr(model, "tta", None) or TestTimeViews()
+    if req.swap and views.swap:
+        raise ConfigError(f"the {views.name!r} test-time views make predictions order-symmetric, so --swap would "
+                          "score a consistency of 1 by construction; drop --swap, or predict with --tta flip or none")
     with flush_denormals(req.device == "cpu"):  # subnormal activations slow CPU convolutions
         res = write_predictions(model, req.data, req.out, req.device, req.batch_size, req.swap, progress)
-    return dict(res, model=name)
+    return dict(res, model=name, tta=views.name)
