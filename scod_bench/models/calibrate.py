@@ -53,9 +53,9 @@ class MaskCleanup:
 
 def _batches(model, data: Path, device: str, batch_size: int = 16):
     """(ids, a, b) per batch of the split in ``data``, with ``model`` moved to ``device`` in eval mode."""
-    from scod_bench.data.torch_dataset import SCODDataset
-
     import torch
+
+    from scod_bench.data.torch_dataset import SCODDataset
 
     ds = SCODDataset(data)
     model.to(device).eval()
