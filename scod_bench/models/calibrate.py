@@ -51,18 +51,14 @@ class MaskCleanup:
         return flat.reshape(masks.shape)
 
 
-def _batches(model, data: Path, device: str, batch_size: int = 16):
-    """(ids, a, b) per batch of the split in ``data``, with ``model`` moved to ``device`` in eval mode."""
-    import torch
-
+def _batches(model, data: Path, device: str):
+    """``predict.pair_batches`` over the split in ``data``, with ``model`` moved to ``device`` in eval mode."""
     from scod_bench.data.torch_dataset import SCODDataset
 
-    ds = SCODDataset(data)
+    from .predict import pair_batches
+
     model.to(device).eval()
-    for start in range(0, len(ds), batch_size):
-        items = [ds[i] for i in range(start, min(start + batch_size, len(ds)))]
-        yield ([it["id"] for it in items], torch.stack([it["obs1"] for it in items]).to(device),
-               torch.stack([it["obs2"] for it in items]).to(device))
+    return pair_batches(SCODDataset(data), device)
 
 
 def _probabilities(model, data: Path, device: str) -> tuple[list[str], np.ndarray]:

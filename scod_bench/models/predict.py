@@ -46,6 +46,15 @@ def predict_masks(model, a, b):
     return (probs > 0.5).cpu().numpy()
 
 
+def pair_batches(ds, device: str, batch_size: int = 16):
+    """(ids, obs1, obs2) per batch of the ``SCODDataset`` ``ds``: B x 3 x H x W float tensors on ``device``."""
+    import torch
+
+    for start in range(0, len(ds), batch_size):
+        items = [ds[i] for i in range(start, min(start + batch_size, len(ds)))]
+        yield ([it["id"] for it in items], torch.stack([it["obs1"] for it in items]).to(device),
+               torch.stack([it["obs2"] for it in items]).to(device))
+
 
 def write_predictions(model, data: Path, out: Path, device: str = "cpu", batch_size: int = 16, swap: bool = False,
                       progress: bool = True) -> dict[str, Any]:
@@ -60,15 +69,12 @@ def write_predictions(model, data: Path, out: Path, device: str = "cpu", batch_s
     t0 = time.perf_counter()
     with torch.no_grad(), PredictionWriter(out) as w, tqdm(total=len(ds), unit="pair", desc="predict",
                                                             disable=not progress, file=sys.stderr) as bar:
-        for start in range(0, len(ds), batch_size):
-            items = [ds[i] for i in range(start, min(start + batch_size, len(ds)))]
-            a = torch.stack([it["obs1"] for it in items]).to(device)
-            b = torch.stack([it["obs2"] for it in items]).to(device)
+        for ids, a, b in pair_batches(ds, device, batch_size):
             m = predict_masks(model, a, b)
             s = predict_masks(model, b, a) if swap else None
-            for k, it in enumerate(items):
-                w.add(it["id"], m[k, 0], m[k, 1], swapped=(s[k, 0], s[k, 1]) if swap else None)
-            bar.update(len(items))
+            for k, tid in enumerate(ids):
+                w.add(tid, m[k, 0], m[k, 1], swapped=(s[k, 0], s[k, 1]) if swap else None)
+            bar.update(len(ids))
     dt = time.perf_counter() - t0
     return {"tuples": len(ds), "seconds": dt, "ms_per_pair": 1000 * dt / len(ds) / (2 if swap else 1)}
 
@@ -77,14 +83,14 @@ def predict(req: PredictRequest, progress: bool = True) -> dict[str, Any]:
     import torch
 
     from .checkpoint import flush_denormals, load_model
-    from .tta import TestTimeViews
+    from .tta import TestTimeViews, views_of
 
     if req.threads:
         torch.set_num_threads(req.threads)
     model, name = load_model(req.model, req.checkpoint)
     if req.tta is not None:
         model.tta = TestTimeViews.parse(req.tta)
-    views = getattr(model, "tta", None) or TestTimeViews()
+    views = views_of(model)
     if req.swap and views.swap:
         raise ConfigError(f"the {views.name!r} test-time views make predictions order-symmetric, so --swap would "
                           "score a consistency of 1 by construction; drop --swap, or predict with --tta flip or none")

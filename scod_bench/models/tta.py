@@ -47,16 +47,22 @@ class TestTimeViews:
         return "+".join(n for n, on in (("flip", self.flip), ("swap", self.swap)) if on) or "none"
 
     @property
+    def pass_names(self) -> tuple[str, ...]:
+        """The forward passes (of ``PASSES``) this view set averages."""
+        return tuple(k for k, on in zip(PASSES, (True, self.flip, self.swap, self.flip and self.swap)) if on)
+
+    @property
     def passes(self) -> int:
-        return (1 + self.flip) * (1 + self.swap)
+        return len(self.pass_names)
 
 
 PASSES = ("id", "flip", "swap", "flip+swap")
 """The four forward passes a view set draws on: identity, mirrored, swapped, mirrored and swapped."""
 
 
-def _keys(views: TestTimeViews) -> list[str]:
-    return ["id"] + ["flip"] * views.flip + ["swap"] * views.swap + ["flip+swap"] * (views.flip and views.swap)
+def views_of(model) -> TestTimeViews:
+    """The model's test-time views (its ``tta``, set from a checkpoint or ``predict --tta``), else none."""
+    return getattr(model, "tta", None) or TestTimeViews()
 
 
 def view_probabilities(model, a, b, keys=PASSES) -> dict[str, object]:
@@ -84,12 +90,11 @@ def view_probabilities(model, a, b, keys=PASSES) -> dict[str, object]:
 
 def average(passes: dict[str, object], views: TestTimeViews):
     """Mean of the passes that ``views`` uses (``passes`` as from ``view_probabilities``)."""
-    keys = _keys(views)
-    return sum(passes[k] for k in keys) / len(keys)
+    return sum(passes[k] for k in views.pass_names) / views.passes
 
 
 def probabilities(model, a, b, views: TestTimeViews | None = None):
     """B x 2 x H x W float32 mask probabilities of ``model`` on (a, b) (B x 3 x H x W images in
     [0, 1]), averaged over ``views`` (default: the model's ``tta``, else the identity view alone)."""
-    views = views or getattr(model, "tta", None) or TestTimeViews()
-    return average(view_probabilities(model, a, b, _keys(views)), views)
+    views = views or views_of(model)
+    return average(view_probabilities(model, a, b, views.pass_names), views)
