@@ -4,7 +4,8 @@
 #   2. a virtual environment in .venv built from the machine's Python 3.11,
 #   3. torch==2.13.0 (pinned: an unpinned torch pulls a multi-GB CUDA build),
 #   4. the package with its [sim,train,dev,cluster] extras, under constraints/v1.txt (the versions that shape the data),
-#   5. Debian's chromium and chromium-driver, for the test suite's browser test of the rendered leaderboard.
+#   5. Debian's chromium and chromium-driver, for the test suite's browser test of the rendered leaderboard,
+#   6. Debian's qemu-user and binutils, for the test suite's cross-CPU check (tests/test_portability.py).
 # Re-running it does nothing that is already done.
 
 
@@ -179,12 +180,26 @@ install_browser() {
     || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null; }
 }
 
+install_cpu_check_tools() {
+  if command -v qemu-x86_64 >/dev/null 2>&1 && command -v objdump >/dev/null 2>&1; then
+    say "qemu-x86_64 and objdump present"
+    return
+  fi
+  if [ "$(id -u)" -ne 0 ]; then
+    die "need root to install qemu-user and binutils (the test suite's cross-CPU check); run this as root or install them yourself, then re-run"
+  fi
+  say "installing qemu-user and binutils (cross-CPU check: an emulated CPU model, the disassembler)"
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq qemu-user binutils >/dev/null \
+    || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq qemu-user binutils >/dev/null; }
+}
+
 main() {
   set -euo pipefail
   install_vulkan
   make_venv
   install_packages
   install_browser
+  install_cpu_check_tools
   say "ready: $VENV"
 }
 

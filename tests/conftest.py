@@ -43,3 +43,36 @@ def generated_root(tmp_path_factory):
 @pytest.fixture(scope="session")
 def generated_split(generated_root):
     return generated_root / "v1" / "mini" / "test-id"
+
+
+# --- the emulated-CPU run of tests/test_portability.py -----------------------------------------
+# Minutes of emulation on one core: started as soon as the suite is collected, in a thread of its
+# own (a qemu-x86_64 subprocess), so the rest of the suite runs beside it; the test waits for it.
+NEHALEM_TEST = "test_portability.py::test_an_emulated_nehalem_cpu_makes_the_rows_of_the_release"
+NEHALEM_ROWS = [2, 5]
+"""test-id rows the emulated CPU makes (moved: the arm pushes objects)."""
+
+
+def pytest_collection_finish(session):
+    import shutil
+    from concurrent.futures import ThreadPoolExecutor
+
+    if not any(item.nodeid.endswith(NEHALEM_TEST) for item in session.items) or shutil.which("qemu-x86_64") is None:
+        session.config._scod_nehalem = None
+        return
+    from bench_scripts import load_bench
+
+    portability = load_bench("cpu_portability")
+    work = tempfile.mkdtemp(prefix="scod-nehalem-")
+    pool = ThreadPoolExecutor(max_workers=1)
+    from pathlib import Path
+
+    rows = NEHALEM_ROWS
+    session.config._scod_nehalem = (pool.submit(portability.run_config, "nehalem", "test-id", rows, Path(work)), rows)
+    pool.shutdown(wait=False)
+
+
+@pytest.fixture(scope="session")
+def nehalem_run(request):
+    """(Future of the emulated-CPU run's result, its rows), or None where qemu-x86_64 is missing."""
+    return getattr(request.config, "_scod_nehalem", None)

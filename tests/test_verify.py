@@ -54,7 +54,7 @@ def test_pin_records_every_shard_with_one_digest_line_per_row(release, generated
     manifest = json.loads((generated_split / "manifest.json").read_text())
     assert [f["sha256"] for f in entry["files"]] == [f["sha256"] for f in manifest["files"]]
     assert entry["files"][1]["rows"][0].split(" ")[0] == "v1/test-id/000002"
-    assert all(len(line.split(" ")) == 5 for f in entry["files"] for line in f["rows"])
+    assert all(len(line.split(" ")) == 6 for f in entry["files"] for line in f["rows"])  # + outcome/mask pixels
 
 
 def test_an_identical_copy_matches(release, copy):

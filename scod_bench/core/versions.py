@@ -17,10 +17,13 @@ def _version(dist: str) -> str | None:
 
 @lru_cache(maxsize=1)
 def software_versions() -> dict[str, str | None]:
-    """Versions of Python and the packages that shape the data."""
+    """Versions of Python and the packages that shape the data, the numeric configuration
+    (``numerics``, pinned or not) and the CPU (``machine``: provenance, allowed to differ)."""
     from scod_bench import __version__
 
-    return {
+    from .numerics import machine, numerics_record
+
+    return {"numerics": numerics_record(), "machine": machine(),
         "scod_bench": __version__, "python": platform.python_version(),
         "sapien": _version("sapien"), "mani_skill": _version("mani_skill"),
         "numpy": _version("numpy"), "opencv": _version("opencv-python-headless"),

@@ -20,7 +20,12 @@ import numpy as np
 from scod_bench.core.errors import ScodError
 
 from .manifest import safe_member, sha256_of
-from .release import DIGEST_GROUPS, MUST_MATCH, load_release, release_entry, shard_digests, shard_software, unpack_rows
+from .release import (DIGEST_GROUPS, MUST_MATCH, entry_revision, load_release, release_entry, shard_digests,
+                      shard_software, shard_softwares, unpack_rows)
+
+PROVENANCE = ("machine",)
+"""Keys of a row's ``software`` record that say where it was made, not how: they may differ from the
+release's (another CPU model) while every row's content is the release's."""
 
 EXIT = {"match": 0, "labels": 1, "pixels": 3, "content": 3}
 """Exit status per verdict: 0 byte-identical; 1 not the release's tuples (ids, labels, masks or the
@@ -38,6 +43,8 @@ class ShardCheck:
     expected_bytes: int | None = None
     differing: dict[str, list[str]] = field(default_factory=dict)  # digest group -> ids of differing rows
     error: str | None = None
+    changes: list[str] = field(default_factory=list)  # per row with other labels: what differs, readably
+    software: list[dict[str, Any]] = field(default_factory=list)  # distinct software records of a differing shard
 
 
 @dataclass
@@ -51,6 +58,8 @@ class VerifyReport:
     shards: list[ShardCheck]
     here: dict[str, Any]  # software + renderer recorded by the split's rows
     release: dict[str, Any]  # software + renderer the release was generated with
+    revision: int = 1  # the release revision of the pinned entry
+    generators: tuple[str | None, str | None] = (None, None)  # generator version: pinned entry, this split
     pixel_diff: dict[str, Any] | None = None  # with a reference: rows, differing pixels, max and mean |diff|
 
     @property
@@ -65,8 +74,13 @@ class VerifyReport:
         n = len(self.shards)
         name = f"{self.version} {self.size_name} {self.split}"
         same = sum(s.status == "identical" for s in self.shards)
-        if self.verdict == "match":
+        if self.verdict == "match" and same == n:
             return [f"matches {self.version} release: {name}, {n} shard(s) byte-identical"]
+        if self.verdict == "match":
+            return [f"matches {self.version} release: {name}, every row identical ({same} of {n} shard(s) "
+                    f"byte-identical; the others differ only in where they were made)",
+                    f"  generated on another CPU: {_machines(self.shards)}; the release's: "
+                    f"{_machine_text(self.release.get('machine'))}"]
         head = {"labels": f"NOT the {self.version} release: {name} holds other tuples or labels",
                 "pixels": f"same tuples and labels as the {self.version} release, other pixels: {name}",
                 "content": f"same tuples, labels and pixels as the {self.version} release, other container "
@@ -81,12 +95,28 @@ class VerifyReport:
                 kind = "must not differ" if group in MUST_MATCH else "renderer-dependent"
                 show = ", ".join(ids[:5]) + (f", ... (+{len(ids) - 5})" if len(ids) > 5 else "")
                 out.append(f"  {group} differ ({kind}) in {len(ids)} row(s): {show}")
+        pinned_gen, here_gen = self.generators
+        pinned_gen = pinned_gen or ("1.0.0" if self.revision == 1 else None)
+        if here_gen and pinned_gen != here_gen:
+            out.append(f"  the pinned entry is release revision {self.revision} (generator {pinned_gen}); "
+                       f"this split was made by generator {here_gen}: compare with a copy of the published "
+                       f"revision-{self.revision} files (--reference), or pin this revision")
+        changes = [c for s in self.shards for c in s.changes]
+        for c in changes[:20]:
+            out.append(f"    {c}")
+        if len(changes) > 20:
+            out.append(f"    ... (+{len(changes) - 20} more rows with other labels)")
         if self.pixel_diff is not None:
             d = self.pixel_diff
             out.append(f"  pixels vs the reference: {d['pixels']} channel value(s) in {d['rows']} row(s) differ, "
                        f"max |diff| {d['max']}, mean |diff| {d['mean']:.3f} (over differing values)")
         elif self.rows_differing("pixels"):
             out.append("  (pass --reference DIR, a copy of the release, to measure the pixel differences)")
+        mine = self.here.get("numerics", {}).get("profile")
+        if mine != self.release.get("numerics", {}).get("profile"):
+            out.append(f"  numeric configuration: {mine or 'unrecorded'} here, "
+                       f"{self.release.get('numerics', {}).get('profile') or 'unrecorded'} in the release "
+                       "(generate runs its workers in scod_bench.core.numerics.PINS)")
         keys = sorted(set(self.here) | set(self.release))
         diffs = [f"{k} {self.release.get(k)} -> {self.here.get(k)}" for k in keys
                  if self.here.get(k) != self.release.get(k)]
@@ -98,6 +128,15 @@ class VerifyReport:
                 "verdict": self.verdict, "exit_code": self.exit_code, "here": self.here, "release": self.release,
                 "pixel_diff": self.pixel_diff,
                 "shards": [vars(s) for s in self.shards]}
+
+
+def _machine_text(m: dict[str, Any] | None) -> str:
+    return f"{m.get('cpu')} ({m.get('vendor')}, {m.get('isa')})" if m else "unrecorded"
+
+
+def _machines(shards: list[ShardCheck]) -> str:
+    seen = {_machine_text(r.get("machine")) for s in shards for r in s.software}
+    return "; ".join(sorted(seen)) or "unrecorded"
 
 
 def _identity(split_dir: Path) -> tuple[str, str, str]:
@@ -125,6 +164,7 @@ def _check_shard(split_dir: Path, pinned: dict[str, Any]) -> ShardCheck:
         check.status, check.error = "unreadable", str(e).split(": ", 1)[-1]
         return check
     want = unpack_rows(pinned["rows"])
+    check.software = shard_softwares(p)
     if len(here["id"]) != len(want["id"]):
         check.differing["id"] = sorted(set(here["id"]) ^ set(want["id"])) or [f"{len(here['id'])} rows, "
                                                                               f"pinned {len(want['id'])}"]
@@ -133,15 +173,43 @@ def _check_shard(split_dir: Path, pinned: dict[str, Any]) -> ShardCheck:
         ids = [want["id"][k] for k, (a, b) in enumerate(zip(here[group], want[group])) if a != b]
         if ids:
             check.differing[group] = ids
+    check.changes = _row_changes(here, want)
     return check
 
 
-def _verdict(shards: list[ShardCheck]) -> str:
+def _row_changes(here: dict[str, list[str]], want: dict[str, list[str]]) -> list[str]:
+    """One line per row whose labels or experiment differ: outcome and mask pixel counts, release -> here."""
+    out = []
+    for k, rid in enumerate(want["id"]):
+        groups = [g for g in MUST_MATCH[1:] if here[g][k] != want[g][k]]
+        if not groups:
+            continue
+        parts = []
+        if "summary" in want:
+            (o1, *m1), (o2, *m2) = want["summary"][k].split("/"), here["summary"][k].split("/")
+            parts.append(f"outcome {o1}" + (f" -> {o2}" if o2 != o1 else " (same)"))
+            parts.append(f"mask pixels {'/'.join(m1)}" + (f" -> {'/'.join(m2)}" if m2 != m1 else " (same)"))
+        if "experiment" in groups:
+            parts.append("experiment differs (seed, attempt, actions or start)")
+        out.append(f"{rid}: " + ", ".join(parts or ["labels differ"]))
+    return out
+
+
+def _without(record: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
+    return {k: v for k, v in record.items() if k not in keys}
+
+
+def _verdict(shards: list[ShardCheck], release: dict[str, Any]) -> str:
     if any(s.status in ("missing", "unreadable") or any(g in s.differing for g in MUST_MATCH) for s in shards):
         return "labels"
     if any("pixels" in s.differing for s in shards):
         return "pixels"
-    return "content" if any(s.status != "identical" for s in shards) else "match"
+    others = [s for s in shards if s.status != "identical"]
+    # Every row's content is the release's; only made elsewhere (another CPU) is still the release.
+    # (Other container bytes with the release's own software record stay "content".)
+    same = all(s.software and all(_without(r, PROVENANCE) == _without(release, PROVENANCE) for r in s.software)
+               and any(r.get("machine") != release.get("machine") for r in s.software) for s in others)
+    return "match" if others and same else ("content" if others else "match")
 
 
 def _pixel_diff(split_dir: Path, reference: Path, shards: list[ShardCheck]) -> dict[str, Any]:
@@ -189,7 +257,12 @@ def verify_split(split_dir: Path, release_file: Path | None = None, reference: P
                   if safe_member(split_dir, f["path"]).is_file()), None)
     here = (shard_software(first) if first is not None else None) or {}
     release = dict(entry.get("software", {}), renderer=entry.get("renderer", {}).get("device"))
-    report = VerifyReport(version, split, size_name, _verdict(shards), shards, here, release)
+    try:
+        here_gen = json.loads((split_dir / "manifest.json").read_text()).get("generator_version")
+    except (OSError, json.JSONDecodeError):
+        here_gen = None
+    report = VerifyReport(version, split, size_name, _verdict(shards, release), shards, here, release,
+                          entry_revision(entry), (entry.get("generator_version"), here_gen))
     if reference is not None and report.verdict == "pixels":
         report.pixel_diff = _pixel_diff(split_dir, Path(reference), shards)
     return report

@@ -12,11 +12,14 @@ same bytes as an uninterrupted run.
 
 from __future__ import annotations
 
+import atexit
 import base64
+import contextlib
 import gc
 import json
 import math
 import multiprocessing as mp
+import multiprocessing.pool
 import os
 import sys
 from dataclasses import dataclass, replace
@@ -140,6 +143,12 @@ def make_row(spec: SplitSpec, index: int, mcap_dir: Path | None = None) -> dict:
 
 
 def _make_row_task(args) -> dict:
+    """A pool worker's row; refuses to make one outside the pinned numeric environment."""
+    from scod_bench.core.numerics import is_pinned
+
+    if not is_pinned():
+        raise ScodError("a generation worker started without the pinned numeric environment "
+                        "(scod_bench.core.numerics.PINS); start workers through generate_split")
     return make_row(*args)
 
 
@@ -244,10 +253,6 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     has this split's manifest, every shard it lists is re-hashed first and one that no
     longer matches is deleted and generated again (``"repaired"`` in the result).
     """
-    from tqdm import tqdm
-
-    from .dataset_writer import shard_name, write_shard
-
     i, n = req.shard
     if not (0 <= i < n):
         raise ScodError(f"--shard {i}/{n}: need 0 <= I < N")
@@ -263,9 +268,34 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     cached = {k for j in todo for k in _shard_range(req, j) if cache.has(k)}
     indices = [k for j in todo for k in _shard_range(req, j) if k not in cached]
     mcap_dir = req.out / "mcap" if req.record_mcap else None
+    with _pinned_workers(req):
+        return _write_shards(req, previous, repaired, todo, cache, cached, indices, mcap_dir, progress)
+
+
+@contextlib.contextmanager
+def _pinned_workers(req: GenerateRequest):
+    """Worker processes started in the block (local pools; Ray reads ``numerics.pinned_environ``
+    itself) get the pinned numeric environment; a pinned process needs nothing."""
+    from scod_bench.core.numerics import is_pinned, pinned_children
+
+    if req.engine != "local" or is_pinned():
+        yield
+        return
+    with pinned_children():
+        yield
+
+
+def _write_shards(req: GenerateRequest, previous: dict | None, repaired: list[Path], todo: list[int],
+                  cache: RowCache, cached: set[int], indices: list[int], mcap_dir: Path | None,
+                  progress: bool) -> dict:
+    from tqdm import tqdm
+
+    from .dataset_writer import shard_name, write_shard
+
     rows_iter, close = _row_source(req, indices, mcap_dir)
     bar = tqdm(total=len(indices) + len(cached), initial=len(cached), unit="tuple", desc=req.spec.dataset_id,
                disable=not progress, file=sys.stderr)
+    ok = False
     try:
         for j in todo:
             rows = []
@@ -279,8 +309,9 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
                 bar.update(1)
             write_shard(rows, req.out / "data" / shard_name(req.spec.name, j, req.n_shards))
             cache.drop(_shard_range(req, j))
+        ok = True
     finally:
-        close()
+        close(ok)
         bar.close()
     untouched = previous is not None and not (repaired or indices or cached)  # every shard re-hashed above
     return dict(finalize(req, previous, verified=untouched), generated=len(indices), reused_rows=len(cached),
@@ -290,7 +321,7 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
 def _row_source(req: GenerateRequest, indices: list[int], mcap_dir: Path | None):
     """(rows of ``indices`` in order, a function that stops their workers) for the request's engine."""
     if not indices:
-        return iter(()), lambda: None
+        return iter(()), lambda ok: None
     randomized = req.spec.randomization is not None
     # A randomized scene leaves ~3 MB behind in SAPIEN/ManiSkill per rebuild (measured on train-dr: 1.24 GB
     # resident after 12 tuples, 1.97 GB after 250), so its workers are replaced every RECYCLE_TUPLES tuples.
@@ -298,13 +329,47 @@ def _row_source(req: GenerateRequest, indices: list[int], mcap_dir: Path | None)
     if req.engine == "ray":
         from .ray_engine import RayEngine, ray_rows
 
-        return ray_rows(req.spec, indices, RayEngine(req.address, req.workers or None), mcap_dir, recycle)
+        rows, stop = ray_rows(req.spec, indices, RayEngine(req.address, req.workers or None), mcap_dir, recycle)
+        return rows, lambda ok: stop()
     if req.engine != "local":
         raise ScodError(f"unknown engine '{req.engine}': use local or ray")
-    if (req.workers > 1 or randomized) and len(indices) > 1:
-        pool = mp.get_context("spawn").Pool(min(req.workers, len(indices)), maxtasksperchild=recycle)
-        return pool.imap(_make_row_task, [(req.spec, k, mcap_dir) for k in indices]), pool.terminate
-    return (make_row(req.spec, k, mcap_dir) for k in indices), lambda: None
+    from scod_bench.core.numerics import is_pinned
+
+    if req.workers > 1 or randomized or not is_pinned():
+        pool, reuse = _worker_pool(min(req.workers, len(indices)), recycle)
+
+        def close(ok: bool) -> None:
+            if ok and reuse:
+                return
+            if reuse:
+                _POOLS.pop(min(req.workers, len(indices)), None)
+            pool.terminate()
+
+        return pool.imap(_make_row_task, [(req.spec, k, mcap_dir) for k in indices]), close
+    return (make_row(req.spec, k, mcap_dir) for k in indices), lambda ok: None
+
+
+_POOLS: dict[int, mp.pool.Pool] = {}
+"""Pools of pinned worker processes kept for the next call (keyed by width), so that a process
+that generates many small splits (tests, the demo) starts its simulator sessions once."""
+
+
+def _worker_pool(n: int, recycle: int | None) -> tuple[mp.pool.Pool, bool]:
+    """(a spawn pool of ``n`` workers, whether it is kept for reuse). Call inside ``_pinned_workers``.
+    Pools whose workers are recycled are not kept: their replacements must start pinned too."""
+    if recycle is None and n in _POOLS:
+        return _POOLS[n], True
+    pool = mp.get_context("spawn").Pool(n, maxtasksperchild=recycle)
+    if recycle is None:
+        _POOLS[n] = pool
+    return pool, recycle is None
+
+
+@atexit.register
+def _close_pools() -> None:
+    for pool in _POOLS.values():
+        pool.terminate()
+    _POOLS.clear()
 
 
 def finalize(req: GenerateRequest, previous: dict | None = None, verified: bool = False) -> dict:

@@ -69,9 +69,22 @@ def _check_reachable(address: str | None, timeout_s: float = 10.0) -> None:
                         "`ray start --head`, or leave out --address for a local one)") from None
 
 
+def _pins() -> dict[str, str]:
+    from scod_bench.core.numerics import PINS, pinned_environ
+
+    env = pinned_environ()
+    return {k: env[k] for k in PINS}
+
+
 def _row_task(spec: SplitSpec, index: int, record_mcap: bool) -> tuple[dict, bytes | None]:
     """Row ``index`` of ``spec`` and, with ``record_mcap``, its MCAP log's bytes (made on the worker)."""
+    from scod_bench.core.numerics import is_pinned
+
     from .generate import make_row
+
+    if not is_pinned():
+        raise ScodError(f"Ray worker on {socket.gethostname()} did not start in the pinned numeric environment; "
+                        "check that the cluster passes runtime_env env_vars to workers")
 
     if not record_mcap:
         return make_row(spec, index), None
@@ -99,7 +112,9 @@ def ray_rows(spec: SplitSpec, indices: list[int], engine: RayEngine, mcap_dir: P
                             "(start one with `ray start --head`, or leave out --address)") from None
     width = engine.workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
     task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, max_calls=recycle_after or 0)(_row_task)
-    task = task.options(name="scod_bench_tuple")
+    # Workers start in the pinned numeric environment (scod_bench.core.numerics): Ray execs a worker
+    # process per runtime env with these variables set, so even start-up settings (glibc) hold.
+    task = task.options(name="scod_bench_tuple", runtime_env={"env_vars": _pins()})
     flight: collections.deque = collections.deque()  # (index, ObjectRef), oldest first
 
     def rows() -> Iterator[dict]:

@@ -27,6 +27,16 @@ from scod_bench.catalogue import Catalogue, FurnitureType, ObjectFamily
 from .layout import FurnitureSpec, HomeLayout, ObjectSpec, WallSpec
 
 MANISKILL_DIR = Path(mani_skill.__file__).parent
+UNIT_BOX = Path(__file__).with_name("unit_box.obj")
+"""The cube [-1, 1]^3 that every box collider is made of (``add_box_collision``)."""
+FLOOR_PLANE = sapien.Pose(q=[math.sqrt(0.5), 0.0, -math.sqrt(0.5), 0.0])
+"""A PhysX plane's normal is its +x axis; this pose turns it to +z (the plane z = 0)."""
+NON_PORTABLE_SHAPES = ("PhysxCollisionShapeBox", "PhysxCollisionShapeTriangleMesh")
+"""Collision shapes the scene never holds. PhysX 5's box-box contact (``pcmContactBoxBox``) and
+convex-vs-triangle-mesh contact (``testPolyFaceNormal``) use the approximate SSE instructions
+``rcpps``/``rsqrtps``, whose results differ between CPU vendors: a box resting on a box, or an arm
+touching a mesh table, would end elsewhere on an AMD CPU than on an Intel one. Boxes are convex
+meshes (``add_box_collision``) and mesh furniture collides as one convex hull per mesh part."""
 Y_UP_TO_Z_UP = [math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0]  # +90 deg about x
 CYL_UPRIGHT = [math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0]  # SAPIEN cylinders lie along x
 
@@ -151,10 +161,30 @@ def _yaw_pose(x: float, y: float, z: float, yaw: float) -> sapien.Pose:
     return sapien.Pose(p=[x, y, z], q=[math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
 
+def add_box_collision(builder, half, pose: sapien.Pose | None = None, density: float | None = None) -> None:
+    """A box collider of half sizes ``half`` (m) as a convex mesh (``UNIT_BOX`` scaled), not a PhysX box."""
+    extra = {} if density is None else {"density": density}
+    builder.add_convex_collision_from_file(str(UNIT_BOX), pose=pose or sapien.Pose(),
+                                           scale=[float(h) for h in half], **extra)
+
+
+def non_portable_shapes(scene) -> list[str]:
+    """``"<entity>: <shape type>"`` for every collision shape of ``scene`` (a ManiSkill scene) whose
+    contact generation depends on the CPU vendor (``NON_PORTABLE_SHAPES``); empty if none."""
+    found = []
+    for sub in scene.sub_scenes:
+        for entity in sub.entities:
+            for comp in entity.components:
+                for shape in getattr(comp, "collision_shapes", ()):
+                    if type(shape).__name__ in NON_PORTABLE_SHAPES:
+                        found.append(f"{entity.name}: {type(shape).__name__}")
+    return found
+
+
 def _box(builder, half, p, mat, collide: bool = True, density: float = 500.0) -> None:
     pose = sapien.Pose(p=list(p))
     if collide:
-        builder.add_box_collision(pose=pose, half_size=list(half), density=density)
+        add_box_collision(builder, half, pose, density)
     builder.add_box_visual(pose=pose, half_size=list(half), material=mat)
 
 
@@ -165,7 +195,7 @@ def build_floor(scene, layout: HomeLayout):
     ny = int(round((y1 - y0) / layout.floor_tile_m))
     tex = make_texture(layout.floor_pattern, layout.floor_color, min(nx, 96), min(ny, 96))
     half = [(x1 - x0) / 2, (y1 - y0) / 2, 0.05]
-    b.add_box_collision(pose=sapien.Pose(p=[0, 0, -0.05]), half_size=half)
+    b.add_plane_collision(pose=FLOOR_PLANE)  # the floor's top face, z = 0
     b.add_box_visual(pose=sapien.Pose(p=[0, 0, -0.05]), half_size=half, material=_material((1, 1, 1), tex, 0.8))
     b.initial_pose = sapien.Pose(p=[(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
     return b.build_static(name="floor")
@@ -180,7 +210,7 @@ def build_wall(scene, wall: WallSpec, layout: HomeLayout):
     shade = tuple(min(max(c - step, 0), 1) for c in wall.color)
     tex = make_texture(wall.pattern or layout.wall_pattern, (wall.color, shade), min(n, 64), 1)
     half = [r.hx, r.hy, wall.height / 2]
-    b.add_box_collision(half_size=half)
+    add_box_collision(b, half)
     b.add_box_visual(half_size=half, material=_material((1, 1, 1), tex, 0.9))
     b.initial_pose = sapien.Pose(p=[r.cx, r.cy, wall.height / 2])
     return b.build_static(name=wall.name)
@@ -234,7 +264,7 @@ def build_furniture(scene, spec: FurnitureSpec, ftype: FurnitureType):
         local, scale = _mesh_placement(ftype.file, ftype.up_axis, ext)
         pose = sapien.Pose(q=[math.cos(ftype.yaw_offset / 2), 0, 0, math.sin(ftype.yaw_offset / 2)]) * local
         path = str(MANISKILL_DIR / ftype.file)
-        b.add_nonconvex_collision_from_file(path, pose=pose, scale=scale)
+        b.add_multiple_convex_collisions_from_file(path, pose=pose, scale=scale)  # one hull per mesh part
         b.add_visual_from_file(path, pose=pose, scale=scale)
     else:
         _primitive_furniture(b, ftype.parts or ftype.id, d, w, h, spec.color)

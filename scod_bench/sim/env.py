@@ -15,6 +15,7 @@ from mani_skill.agents.registration import register_agent
 from mani_skill.agents.robots.fetch import FETCH_WHEELS_COLLISION_BIT, Fetch
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.registration import register_env
+from mani_skill.utils.structs.types import SceneConfig as PhysxSceneConfig
 from mani_skill.utils.structs.types import SimConfig
 
 from scod_bench.catalogue import load_catalogue
@@ -67,7 +68,10 @@ class SCODHomeEnv(BaseEnv):
 
     @property
     def _default_sim_config(self) -> SimConfig:
-        return SimConfig(sim_freq=SIM_FREQ, control_freq=CONTROL_FREQ)
+        # Stated, not defaulted: PhysX on the calling thread (no worker threads, so no dependence on the
+        # machine's core count) and no CCD (its sweeps run vendor-dependent rcpps; scod_bench.core.numerics).
+        return SimConfig(sim_freq=SIM_FREQ, control_freq=CONTROL_FREQ,
+                         scene_config=PhysxSceneConfig(cpu_workers=0, enable_ccd=False))
 
     def _load_agent(self, options: dict) -> None:
         super()._load_agent(options, sapien.Pose())

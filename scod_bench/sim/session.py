@@ -104,6 +104,7 @@ class SimSession:
         """The field of view of the next rebuilt scene (``set_fov``)."""
         self.backend = backend
         self.env = self._make_env(layout)
+        self._check_portable()
         self.layout = layout
         self.reconfigure_count = 1
         self._joint_names = [j.name for j in self.robot.get_active_joints()]
@@ -160,8 +161,19 @@ class SimSession:
         if layout == self.layout and not fresh:
             return
         self.env.load_layout(layout)
+        self._check_portable()
         self.layout = layout
         self.reconfigure_count += 1
+
+    def _check_portable(self) -> None:
+        """Refuse a scene whose contacts would depend on the CPU vendor (``assets.NON_PORTABLE_SHAPES``)."""
+        from .assets import non_portable_shapes
+
+        bad = non_portable_shapes(self.env.scene)
+        if bad:
+            raise ConfigError(f"the scene holds collision shapes whose contacts depend on the CPU ({', '.join(bad[:3])}"
+                              f"{', ...' if len(bad) > 3 else ''}); build boxes with assets.add_box_collision and "
+                              "meshes as convex parts")
 
     def joint_limits(self) -> dict[str, tuple[float, float]]:
         """Active joint limits (rad or m); unbounded joints have infinite limits."""
