@@ -34,7 +34,7 @@ def test_a_drift_past_the_labellers_tolerance_is_one_clear_error():
 
 
 def test_train_dr_drift_is_train_dr_with_the_drift_only():
-    assert [n for n in list_splits("v1") if load_spec(n).base_drift is not None] == ["train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small"]
+    assert [n for n in list_splits("v1") if load_spec(n).base_drift is not None] == ["train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small", "train-mix"]
     drift, dr = load_spec("train-dr-drift"), load_spec("train-dr")
     assert drift.base_drift == BaseDrift()  # the JSON spells out the documented defaults
     assert replace(drift, name="train-dr", base_drift=None) == dr

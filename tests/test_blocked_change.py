@@ -36,7 +36,7 @@ def test_a_bad_share_or_range_is_one_clear_error():
 
 
 def test_train_dr_blocked_is_train_dr_drift_with_the_blocked_change_only():
-    assert [n for n in list_splits("v1") if load_spec(n).blocked_change is not None] == ["train-dr-blocked", "train-dr-nudge", "train-dr-nudge-small"]
+    assert [n for n in list_splits("v1") if load_spec(n).blocked_change is not None] == ["train-dr-blocked", "train-dr-nudge", "train-dr-nudge-small", "train-mix"]
     blocked, drift = load_spec("train-dr-blocked"), load_spec("train-dr-drift")
     assert blocked.blocked_change == BlockedChange()  # the JSON spells out the documented defaults
     assert replace(blocked, name="train-dr-drift", blocked_change=None) == drift

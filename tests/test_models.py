@@ -197,13 +197,34 @@ def test_resume_accepts_a_run_whose_config_holds_tuples(tmp_path, generated_spli
                          ids=lambda p: p.stem)
 def test_shipped_baseline_configs_are_valid(path):
     from scod_bench.models import list_models, make_config, resolve
-    from scod_bench.models.train import make_train_config, read_config_file
+    from scod_bench.models.train import config_model, make_train_config, read_config_file
 
-    name = max((n for n in list_models() if path.stem.startswith(n)), key=len)  # <model>[-variant]-cpu.json
+    name = max((n for n in list_models() if path.stem.startswith(n)), key=len)  # <model>[-variant][-cpu].json
+    assert config_model(path, name) == name  # a config naming its model names the one its file is named for
     model_over, train_over = read_config_file(path)
     cls, preset = resolve(name)
     make_config(cls, preset, model_over)
     make_train_config(cls, train_over)
+
+
+@pytest.mark.parametrize("stem", ["raft-small-diff-mix", "flownet-s-small-diff-mix"])
+def test_a_from_scratch_recipe_names_its_model_so_train_needs_no_model_option(stem):
+    from scod_bench.models.train import config_model
+
+    path = Path(__file__).resolve().parents[1] / "baselines" / "configs" / f"{stem}.json"
+    assert config_model(path, None) == json.loads(path.read_text())["model_name"]
+
+
+def test_a_model_option_that_contradicts_the_config_is_refused(tmp_path):
+    from scod_bench.core.errors import ConfigError
+    from scod_bench.models.train import config_model
+
+    path = tmp_path / "recipe.json"
+    path.write_text(json.dumps({"model_name": "raft-small-diff", "model": {}, "train": {}}))
+    with pytest.raises(ConfigError, match="is a recipe for raft-small-diff"):
+        config_model(path, "flownet-s-small")
+    with pytest.raises(ConfigError, match="pass --model NAME"):
+        config_model(None, None)
 
 
 def test_training_and_prediction_leave_subnormal_floats_on(tmp_path, generated_split):

@@ -41,7 +41,7 @@ def test_log_scale_draws_centre_on_the_geometric_mean_of_the_range():
 
 
 def test_train_dr_nudge_is_train_dr_blocked_with_the_nudge_only():
-    assert [n for n in list_splits("v1") if load_spec(n).object_nudge is not None] == ["train-dr-nudge", "train-dr-nudge-small"]
+    assert [n for n in list_splits("v1") if load_spec(n).object_nudge is not None] == ["train-dr-nudge", "train-dr-nudge-small", "train-mix"]
     nudge, blocked = load_spec("train-dr-nudge"), load_spec("train-dr-blocked")
     assert nudge.object_nudge == ObjectNudge()  # the JSON spells out the documented defaults
     assert replace(nudge, name="train-dr-blocked", object_nudge=None) == blocked
@@ -54,7 +54,13 @@ def test_train_dr_nudge_small_is_train_dr_nudge_with_smaller_one_object_nudges()
     assert replace(small, name="train-dr-nudge", object_nudge=ObjectNudge()) == nudge
 
 
-@pytest.mark.parametrize("split", ["train-dr-nudge", "train-dr-nudge-small"])
+def test_train_mix_is_train_dr_nudge_small_with_half_of_its_moved_tuples_nudged():
+    mix, small = load_spec("train-mix"), load_spec("train-dr-nudge-small")
+    assert mix.object_nudge == replace(small.object_nudge, share=0.5)
+    assert replace(mix, name="train-dr-nudge-small", object_nudge=small.object_nudge) == small
+
+
+@pytest.mark.parametrize("split", ["train-dr-nudge", "train-dr-nudge-small", "train-mix"])
 def test_nudged_moved_tuples_move_their_objects_little_and_stay_moved(tmp_path, split):
     import pyarrow.parquet as pq
 

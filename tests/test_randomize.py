@@ -64,7 +64,7 @@ def test_colour_temperature_runs_from_warm_to_cool():
 
 def test_only_train_dr_randomizes_and_its_ranges_are_the_specs():
     specs = {n: load_spec(n) for n in list_splits("v1")}
-    assert [n for n, s in specs.items() if s.randomization is not None] == ["train-dr", "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small"]
+    assert [n for n, s in specs.items() if s.randomization is not None] == ["train-dr", "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small", "train-mix"]
     dr, train = specs["train-dr"], specs["train"]
     assert dr.randomization == Randomization()  # the JSON spells out the documented defaults
     assert (dr.scene_families, dr.object_set, dr.layout_seeds, dr.sizes) == (

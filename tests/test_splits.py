@@ -9,7 +9,7 @@ from scod_bench.core.errors import ConfigError
 from scod_bench.core.spec_paths import splits_dir
 from scod_bench.generation.splits import list_splits, list_variants, load_spec, plan_tuple, target_outcome
 
-V1 = ["train", "train-dr", "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small", "val", "test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov"]
+V1 = ["train", "train-dr", "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small", "train-mix", "val", "test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov"]
 
 
 def test_all_v1_splits_exist_and_load():

@@ -123,7 +123,8 @@ def test_the_shipped_release_pins_every_mini_split():
     rel = load_release("v1")
     minis = sorted(s for s, sizes in rel["splits"].items() if "mini" in sizes)
     assert minis == ["test-gen", "test-gen-fov", "test-gen-object", "test-gen-scene", "test-id", "train", "train-dr",
-                     "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small", "val"]
+                     "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small", "train-mix",
+                     "val"]
     for sizes in rel["splits"].values():
         for entry in sizes.values():
             assert sum(f["num_rows"] for f in entry["files"]) == entry["size"] == sum(entry["outcome_counts"].values())

@@ -9,13 +9,14 @@ from scod_bench.models.tta import VIEW_SETS
 
 
 def cmd_train(args) -> int:
-    from scod_bench.models.train import TrainRequest, read_config_file, train
+    from scod_bench.models.train import TrainRequest, config_model, read_config_file, train
 
+    model = config_model(args.config, args.model)
     model_over, train_over = read_config_file(args.config)
     for key in ("steps", "batch_size"):
         if getattr(args, key) is not None:
             train_over[key] = getattr(args, key)
-    req = TrainRequest(args.model, args.data, args.out, args.val, model_over, train_over, args.device, args.resume,
+    req = TrainRequest(model, args.data, args.out, args.val, model_over, train_over, args.device, args.resume,
                        args.init)
     res = train(req, progress=not args.quiet)
     val = res["val"] or {}
@@ -74,11 +75,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "logits), checkpoints every N steps, --resume after a kill, validation with "
                                     "the evaluator's metrics, RUN_DIR/metrics.jsonl. Models without parameters "
                                     "(naive) are fitted on --val instead.")
-    tr.add_argument("--model", required=True, help="a registered model (naive, aligned-subtraction, diff-unet[-small], flownet-s[-small], flownet-s-small-diff, raft[-small], raft-small-diff) or FILE.py:Class")
+    tr.add_argument("--model", default=None, help="(optional when --config names its model_name) a registered model (naive, aligned-subtraction, diff-unet[-small], flownet-s[-small], flownet-s-small-diff, raft[-small], raft-small-diff) or FILE.py:Class")
     tr.add_argument("--data", type=Path, required=True, help="train split directory")
     tr.add_argument("--val", type=Path, default=None, help="val split directory (validation, and fitting naive)")
     tr.add_argument("--config", type=Path, default=None,
-                    help='JSON {"model": {...Config fields}, "train": {...TrainConfig fields}}')
+                    help='JSON {"model_name": NAME, "model": {...Config fields}, "train": {...TrainConfig '
+                         'fields}}; baselines/configs/ holds each baseline\'s recipe')
     tr.add_argument("--steps", type=int, default=None, help="override the number of optimiser steps")
     tr.add_argument("--batch-size", type=int, default=None, help="override the batch size")
     tr.add_argument("--out", type=Path, required=True, help="run directory")

@@ -106,18 +106,37 @@ class TrainRequest:
     """Start from these weights (a checkpoint of the same model and config) instead of the seed's."""
 
 
-def read_config_file(path: Path | None) -> tuple[dict[str, Any], dict[str, Any]]:
-    """A JSON file ``{"model": {...}, "train": {...}}`` -> (model overrides, train overrides)."""
-    if path is None:
-        return {}, {}
+def _read_config_doc(path: Path) -> dict[str, Any]:
     try:
         doc = json.loads(Path(path).read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise ConfigError(f"--config {path}: cannot read JSON ({exc})") from None
-    extra = set(doc) - {"model", "train", "_doc"}
+    if not isinstance(doc, dict):
+        raise ConfigError(f"--config {path}: expected a JSON object with 'model' and 'train' sections")
+    extra = set(doc) - {"model", "train", "model_name", "_doc"}
     if extra:
-        raise ConfigError(f"--config {path}: unknown sections {sorted(extra)} (expected 'model' and 'train')")
+        raise ConfigError(f"--config {path}: unknown sections {sorted(extra)} (expected 'model_name', 'model' "
+                          "and 'train')")
+    return doc
+
+
+def read_config_file(path: Path | None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A JSON file ``{"model_name": ..., "model": {...}, "train": {...}}`` -> (model overrides, train overrides)."""
+    if path is None:
+        return {}, {}
+    doc = _read_config_doc(path)
     return dict(doc.get("model", {})), dict(doc.get("train", {}))
+
+
+def config_model(path: Path | None, model: str | None) -> str:
+    """The model a run trains: ``model`` (``--model``) or the config's ``model_name``; they must agree."""
+    named = _read_config_doc(path).get("model_name") if path is not None else None
+    if model is None and named is None:
+        raise ConfigError("no model to train: pass --model NAME or a --config that names its 'model_name'")
+    if model is not None and named is not None and model != named:
+        raise ConfigError(f"--model {model} but --config {path} is a recipe for {named}; drop --model or "
+                          "pick the config of that model")
+    return model if model is not None else str(named)
 
 
 def make_train_config(model_cls: type, overrides: dict[str, Any]) -> TrainConfig:
