@@ -105,7 +105,7 @@ class VerifyReport:
         for c in changes[:20]:
             out.append(f"    {c}")
         if len(changes) > 20:
-            out.append(f"    ... (+{len(changes) - 20} more rows with other labels)")
+            out.append(f"    ... (+{len(changes) - 20} more rows that differ in labels or experiment)")
         if self.pixel_diff is not None:
             d = self.pixel_diff
             out.append(f"  pixels vs the reference: {d['pixels']} channel value(s) in {d['rows']} row(s) differ, "
