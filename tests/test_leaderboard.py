@@ -1,7 +1,9 @@
-"""Leaderboard: schema, submit (evaluated, never trusted), duplicates, version checks, locking, rendering."""
+"""Leaderboard: schema, submit (evaluated, never trusted), tracks, releases, duplicates, version checks, locking,
+rendering (main table, ablations page)."""
 
 import copy
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -10,10 +12,13 @@ import pytest
 
 from scod_bench.evaluation.evaluate import load_ground_truth
 from scod_bench.evaluation.leaderboard import (
+    MIGRATED_TRAINING_DATA,
     LeaderboardError,
     Method,
     Submission,
+    entry_roles,
     load,
+    main_table,
     new_leaderboard,
     render,
     render_html,
@@ -44,8 +49,9 @@ def preds(generated_split, tmp_path_factory):
     return d
 
 
-def _sub(preds, data, name="oracle", file="gt.jsonl"):
-    return Submission(preds / file, data, Method(name, "test method", "https://example.org/code", 1234), "ci", "")
+def _sub(preds, data, name="oracle", file="gt.jsonl", training_data=("train",), **kw):
+    return Submission(preds / file, data, Method(name, "test method", "https://example.org/code", 1234), "ci", "",
+                      training_data, **kw)
 
 
 def test_committed_leaderboard_validates_and_holds_the_paper_rows():
@@ -64,7 +70,33 @@ def test_committed_renderings_are_up_to_date(monkeypatch):
     path = Path("leaderboard/leaderboard.json")
     doc = load(path)
     assert (REPO / "leaderboard" / "README.md").read_text() == render(doc, "md", path=path)
+    assert (REPO / "leaderboard" / "ablations.md").read_text() == render(doc, "md", path=path, page="ablations")
     assert (REPO / "leaderboard" / "index.html").read_text() == render(doc, "html", path=path)
+
+
+def test_committed_main_table_has_one_row_per_baseline_family_and_no_ablation():
+    doc = load(REPO / "leaderboard" / "leaderboard.json")
+    rows = main_table(doc)
+    assert sorted(e["method"]["short_name"] for r in rows for e in list(r["entries"].values())[:1]) == [
+        "FlowNet-S-mask small + |Δ|", "RAFT-mask small + |Δ|", "aligned subtraction", "diff-unet small",
+        "naive subtraction"]
+    assert not any(e["ablation"] for r in rows for e in r["entries"].values())
+    main_md = render_markdown(doc).split("## Method details")[0]
+    for e in doc["entries"]:
+        if e["ablation"]:
+            assert f"[{e['method']['short_name']}]".replace("|", "\\|") not in main_md
+
+
+def test_committed_entries_state_track_training_data_and_release():
+    from scod_bench.data.release import official_train
+
+    doc = load(REPO / "leaderboard" / "leaderboard.json")
+    for e in doc["entries"]:
+        if e["kind"] == "reported":
+            assert (e["track"], e["training_data"], e["release"]) == (None, None, None)
+        else:
+            assert e["release"] == "v1 r1" and isinstance(e["training_data"], list)
+            assert e["track"] == ("standard" if set(e["training_data"]) <= set(official_train("v1")) else "open")
 
 
 def test_repo_schema_is_the_packaged_schema():
@@ -121,7 +153,7 @@ def test_a_leaderboard_of_another_version_refuses_the_submission(preds, generate
 def test_two_concurrent_submits_both_land(preds, generated_split, tmp_path):
     lb = tmp_path / "lb.json"
     cmd = [sys.executable, "-m", "scod_bench.cli", "submit", "--data", str(generated_split), "--leaderboard", str(lb)]
-    procs = [subprocess.Popen(cmd + [str(preds / f), "--name", f], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    procs = [subprocess.Popen(cmd + [str(preds / f), "--name", f, "--training-data", "train"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                               text=True) for f in ("gt.jsonl", "empty.jsonl")]
     outs = [p.communicate(timeout=300) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], outs
@@ -145,10 +177,10 @@ def test_markdown_has_one_table_per_split_and_sorts_by_the_chosen_metric(preds, 
     submit(_sub(preds, generated_split, name="empty", file="empty.jsonl"), lb)
     submit(_sub(preds, generated_split, name="full", file="full.jsonl"), lb)
     doc = load(lb)
-    by_immovable = render_markdown(doc, "immovable_accuracy")
+    by_immovable = render_markdown(doc, "immovable_accuracy", page="ablations")
     assert "## test-id (mini, 4 tuples)" in by_immovable and "## test-gen" in by_immovable
     assert by_immovable.index("[full]") < by_immovable.index("[empty]")
-    by_free = render_markdown(doc, "free_space_accuracy")
+    by_free = render_markdown(doc, "free_space_accuracy", page="ablations")
     assert by_free.index("[empty]") < by_free.index("[full]")
     with pytest.raises(LeaderboardError, match="--sort"):
         render_markdown(doc, "speed")
@@ -221,20 +253,20 @@ def test_a_significantly_better_later_entry_is_marked_and_a_copy_is_not(preds, g
     submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
     submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
     doc = load(lb)
-    md = render_markdown(doc, path=lb)
+    md = render_markdown(doc, path=lb, page="ablations")
     assert f'scod-bench compare --leaderboard {lb} --split test-id --size mini "empty masks" "oracle"' in md
-    assert "| oracle ▲ |" in md.replace("[oracle](https://example.org/code) ▲", "oracle ▲")
+    assert "| [oracle](#a-oracle) ▲ |" in md
     assert "- ▲ oracle: Δ movable IoU +1.000" in md and "vs empty masks (the best before it)" in md
     page = render_html(doc, path=lb)
     assert 'class="mark" href="#t-test-id-mini-4-tuples-cmp-0"' in page and 'id="t-test-id-mini-4-tuples-cmp-0"' in page
-    assert "▲" not in render_markdown(doc).split("\n", 4)[-1]  # no scores folder given: no marks
+    assert "▲" not in render_markdown(doc, page="ablations").split("\n", 4)[-1]  # no scores folder given: no marks
 
     lb2 = tmp_path / "copy" / "lb.json"
     submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb2)
     doc2 = load(lb2)
     doc2["entries"].append(dict(copy.deepcopy(doc2["entries"][-1]), date="2030-01-01T00:00:00+00:00",
                                 method=dict(doc2["entries"][-1]["method"], name="oracle again")))
-    assert "▲" not in render_markdown(doc2, path=lb2).split("\n", 4)[-1]
+    assert "▲" not in render_markdown(doc2, path=lb2, page="ablations").split("\n", 4)[-1]
 
 
 def test_html_has_a_split_selector_a_chart_per_split_and_test_id_first(preds, generated_split, tmp_path):
@@ -242,7 +274,7 @@ def test_html_has_a_split_selector_a_chart_per_split_and_test_id_first(preds, ge
     submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
     page = render_html(load(lb), path=lb)
     assert '<select id="split-select">' in page
-    sections = [s.split('"')[0] for s in page.split('<section id="')[1:]]
+    sections = re.findall(r'<section class="split" id="([^"]+)"', page)
     assert sections[0] == "t-test-id-mini-4-tuples" and "t-test-gen" in sections
     assert '<svg class="chart"' in page and 'data-method="oracle" data-v="1.000000"' in page
     assert "<script src" not in page and "http://" not in page.replace("https://example.org/code", "")
@@ -268,3 +300,129 @@ def test_backfill_attaches_scores_to_an_entry_submitted_without_them(preds, gene
     lb.write_text(json.dumps(tampered, indent=1) + "\n")
     with pytest.raises(LeaderboardError, match="re-scores 'oracle' differently"):
         backfill_scores(preds / "gt.jsonl", generated_split, lb)
+
+
+# ---------------------------------------------------------------- tracks, training data, releases, short names
+
+
+def test_submit_records_the_standard_track_for_official_training_data_and_no_release_for_unpinned_data(
+        preds, generated_split, tmp_path):
+    entry = submit(_sub(preds, generated_split), tmp_path / "lb.json")
+    assert (entry["track"], entry["training_data"], entry["ablation"]) == ("standard", ["train"], False)
+    assert entry["release"] is None  # a 4-tuple split in 2 shards: not the pinned mini test-id
+    assert entry["method"]["short_name"] == "oracle"
+
+
+def test_other_training_data_is_the_open_track_and_standard_is_refused_for_it(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    assert submit(_sub(preds, generated_split, training_data=("train", "train-dr")), lb)["track"] == "open"
+    with pytest.raises(LeaderboardError, match="train-dr is not one: use --track open"):
+        submit(_sub(preds, generated_split, "again", "empty.jsonl", ("train-dr",), track="standard"), lb)
+
+
+def test_a_method_without_training_is_standard(preds, generated_split, tmp_path):
+    entry = submit(_sub(preds, generated_split, training_data=()), tmp_path / "lb.json")
+    assert (entry["track"], entry["training_data"]) == ("standard", [])
+
+
+def test_submit_requires_the_training_data(preds, generated_split, tmp_path):
+    with pytest.raises(LeaderboardError, match="--training-data"):
+        submit(_sub(preds, generated_split, training_data=None), tmp_path / "lb.json")
+    assert not (tmp_path / "lb.json").exists()
+
+
+def test_the_official_training_splits_are_read_from_the_release(tmp_path):
+    from scod_bench.core.errors import ScodError
+    from scod_bench.data.release import official_train
+
+    listed = json.loads((REPO / "splits" / "v1" / "release.json").read_text())["official_train"]
+    assert official_train("v1") == listed and official_train("v1+res256") == listed
+    bare = tmp_path / "release.json"
+    bare.write_text(json.dumps({"version": "v1", "splits": {}}))
+    with pytest.raises(ScodError, match="names no official training splits"):
+        official_train("v1", bare)
+
+
+def test_the_release_revision_is_found_from_the_pinned_shards(preds, generated_split, tmp_path, monkeypatch):
+    from scod_bench.data.release import RELEASE_REVISION, load_release, matching_revision, pin_splits
+
+    assert matching_revision(generated_split, load_release("v1")) is None
+    pins = tmp_path / "splits" / "v1" / "release.json"
+    pins.parent.mkdir(parents=True)
+    pin_splits([generated_split], pins)
+    pinned = json.loads(pins.read_text())
+    pins.write_text(json.dumps(dict(pinned, official_train=["train"])))
+    assert matching_revision(generated_split, load_release("v1", pins)) == RELEASE_REVISION
+    monkeypatch.setenv("SCOD_SPLITS_DIR", str(tmp_path / "splits"))  # a release that pins this very split
+    assert submit(_sub(preds, generated_split), tmp_path / "lb.json")["release"] == f"v1 r{RELEASE_REVISION}"
+
+
+def test_a_short_name_over_40_characters_is_refused(preds, generated_split, tmp_path):
+    long_name = "a method name that is much longer than forty characters"
+    with pytest.raises(LeaderboardError, match="give --short-name"):
+        submit(Submission(preds / "gt.jsonl", generated_split, Method(long_name), training_data=("train",)),
+               tmp_path / "lb.json")
+    with pytest.raises(LeaderboardError, match="is 41 characters; at most 40"):
+        submit(Submission(preds / "gt.jsonl", generated_split, Method(long_name, short_name="x" * 41),
+                          training_data=("train",)), tmp_path / "lb.json")
+    doc = new_leaderboard()
+    doc["entries"][0]["method"]["short_name"] = "x" * 41
+    with pytest.raises(LeaderboardError, match="entries/0/method/short_name"):
+        validate(doc)
+    entry = submit(Submission(preds / "gt.jsonl", generated_split, Method(long_name, short_name="short"),
+                              training_data=("train",)), tmp_path / "lb.json")
+    assert (entry["method"]["name"], entry["method"]["short_name"]) == (long_name, "short")
+
+
+def test_cli_submit_names_the_missing_short_name_in_one_line(preds, generated_split, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "submit", str(preds / "gt.jsonl"), "--data",
+                        str(generated_split), "--name", "n" * 41, "--training-data", "train", "--leaderboard",
+                        str(tmp_path / "lb.json")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--short-name" in r.stderr
+
+
+def test_an_ablation_is_absent_from_the_main_table_and_listed_with_the_ablations(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
+    submit(_sub(preds, generated_split, "empty masks", "empty.jsonl", ablation=True), lb)
+    doc = load(lb)
+    assert [r["name"] for r in main_table(doc, "mini")] == ["oracle"]
+    main = render_markdown(doc, main_size="mini").split("## Method details")[0]
+    assert "[oracle](#m-oracle)" in main and "empty masks" not in main
+    abl = render_markdown(doc, page="ablations", main_size="mini")
+    assert "| [empty masks](#a-empty-masks) | ablation | standard |" in abl
+    page = render_html(doc, main_size="mini")
+    table = page.split('<table id="main-table">')[1].split("</table>")[0]
+    assert 'data-method="oracle"' in table and "empty masks" not in table
+
+
+def test_an_entry_of_a_newer_release_supersedes_the_older_one(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    old = submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
+    doc = load(lb)
+    newer = dict(copy.deepcopy(old), release="v1 r2", date="2020-01-01T00:00:00+00:00",  # older date, newer release
+                 predictions_sha256="0" * 64)
+    doc["entries"].append(newer)
+    validate(doc)
+    [row] = main_table(doc, "mini")
+    assert row["entries"]["test-id"]["release"] == "v1 r2"
+    assert entry_roles(doc, "mini")[id(doc["entries"][-2])] == "superseded"
+
+
+def test_a_schema_1_document_is_migrated_on_load(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    submit(Submission(preds / "gt.jsonl", generated_split, Method("m" * 45, short_name="m"), training_data=("train",)),
+           lb)
+    doc = json.loads(lb.read_text())
+    doc["schema_version"] = 1
+    for e in doc["entries"]:
+        for k in ("track", "training_data", "release", "ablation"):
+            del e[k]
+        del e["method"]["short_name"]
+        e["trained_on_official_train"] = True if e["kind"] == "evaluated" else None
+    lb.write_text(json.dumps(doc))
+    e = load(lb)["entries"][-1]
+    assert (e["track"], e["training_data"], e["release"], e["ablation"]) == ("open", [MIGRATED_TRAINING_DATA], None,
+                                                                            False)
+    assert e["method"]["short_name"] == "m" * 39 + "…" and "trained_on_official_train" not in e
+    assert load(lb)["schema_version"] == 2

@@ -1,10 +1,12 @@
 """The rendered leaderboard page in a real headless browser (Debian's chromium + chromedriver, installed by
-scripts/setup.sh), served over HTTP on 127.0.0.1: sort a column by clicking it, jump with the selector."""
+scripts/setup.sh), served over HTTP on 127.0.0.1: sort a column by clicking it, jump with the selector, whole
+chart labels, the paper's reference lines, no ablation in the main table."""
 
 from __future__ import annotations
 
 import functools
 import http.server
+import json
 import shutil
 import threading
 from pathlib import Path
@@ -50,18 +52,23 @@ def _column(browser, section: str, col: int) -> list[float]:
             for c in cells]
 
 
+def _doc() -> dict:
+    return json.loads((REPO / "leaderboard" / "leaderboard.json").read_text())
+
+
 def test_clicking_a_metric_header_sorts_that_table_both_ways(browser, page_url):
     from selenium.webdriver.common.by import By
 
     browser.get(page_url)
-    section = browser.find_elements(By.CSS_SELECTOR, "section")[0].get_attribute("id")
+    section = browser.find_elements(By.CSS_SELECTOR, "section.split")[0].get_attribute("id")
     assert section.startswith("t-test-id-full")
-    header = browser.find_element(By.CSS_SELECTOR, f"section#{section} th[data-col='2']")  # immovable accuracy
+    header = browser.find_element(By.CSS_SELECTOR, f"section#{section} th[data-metric='immovable_accuracy']")
+    col = int(header.get_attribute("data-col"))
     header.click()
-    first = _column(browser, section, 2)
+    first = _column(browser, section, col)
     assert len(first) >= 3 and first == sorted(first, reverse=True)
     header.click()
-    second = _column(browser, section, 2)
+    second = _column(browser, section, col)
     assert second == sorted(first)
 
 
@@ -74,7 +81,49 @@ def test_the_selector_jumps_to_a_split_and_every_section_has_a_chart(browser, pa
     target = next(o.get_attribute("value") for o in select.options if o.get_attribute("value").startswith("t-test-gen-"))
     select.select_by_value(target)
     assert browser.execute_script("return location.hash") == f"#{target}"
-    for section in browser.find_elements(By.CSS_SELECTOR, "section"):
+    for section in browser.find_elements(By.CSS_SELECTOR, "section.split"):
         evaluated = section.find_elements(By.CSS_SELECTOR, "tbody tr.evaluated")
         bars = section.find_elements(By.CSS_SELECTOR, "svg.chart g.bar")
         assert len(bars) == len(evaluated) > 0
+
+
+def test_main_chart_labels_are_whole_short_names_inside_the_chart(browser, page_url):
+    from selenium.webdriver.common.by import By
+
+    browser.get(page_url)
+    short = {e["method"]["name"]: e["method"]["short_name"] for e in _doc()["entries"]}
+    charts = browser.find_elements(By.CSS_SELECTOR, "svg.main-chart")
+    assert [c.get_attribute("data-split") for c in charts] == ["test-id", "test-gen"]
+    for chart in charts:
+        box = chart.rect
+        bars = chart.find_elements(By.CSS_SELECTOR, "g.bar")
+        assert len(bars) == 5
+        for bar in bars:
+            label = bar.find_element(By.CSS_SELECTOR, "text.label")
+            assert label.text == short[bar.get_attribute("data-method")]
+            r = label.rect
+            assert box["x"] <= r["x"] and r["x"] + r["width"] <= box["x"] + box["width"], (label.text, r, box)
+            assert box["y"] <= r["y"] and r["y"] + r["height"] <= box["y"] + box["height"], (label.text, r, box)
+
+
+def test_the_paper_numbers_are_drawn_as_labelled_reference_lines(browser, page_url):
+    from selenium.webdriver.common.by import By
+
+    browser.get(page_url)
+    chart = browser.find_element(By.CSS_SELECTOR, "svg.main-chart[data-split='test-id']")
+    raft = chart.find_element(By.CSS_SELECTOR, "g.ref[data-method='RAFT (paper)']")
+    line = raft.find_element(By.CSS_SELECTOR, "line")
+    assert line.get_attribute("stroke-dasharray") and line.rect["height"] > 50
+    assert raft.find_element(By.CSS_SELECTOR, "text").text == "RAFT (paper) 0.970"
+    assert chart.rect["x"] <= raft.find_element(By.CSS_SELECTOR, "text").rect["x"]
+
+
+def test_no_ablation_entry_appears_in_the_main_table(browser, page_url):
+    from selenium.webdriver.common.by import By
+
+    browser.get(page_url)
+    ablations = {e["method"]["name"] for e in _doc()["entries"] if e["ablation"]}
+    rows = browser.find_elements(By.CSS_SELECTOR, "#main-table tbody tr.evaluated")
+    names = [r.get_attribute("data-method") for r in rows]
+    assert len(names) == 5 and not set(names) & ablations
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#main-table tbody tr.reported")) == 2

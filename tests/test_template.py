@@ -33,7 +33,8 @@ def test_a_new_model_trains_predicts_submits_and_compares_with_naive(tmp_path, g
     _cli("predict", "--checkpoint", REPO / "baselines" / "checkpoints" / "naive.pt", "--data", generated_split,
          "--out", tmp_path / "naive.jsonl", "--swap", "--quiet")
     board = tmp_path / "lb.json"
-    _cli("submit", tmp_path / "tiny.jsonl", "--data", generated_split, "--name", "Tiny Net", "--leaderboard", board)
+    _cli("submit", tmp_path / "tiny.jsonl", "--data", generated_split, "--name", "Tiny Net", "--leaderboard", board,
+         "--training-data", "train")
     assert any(e["method"]["name"] == "Tiny Net" for e in json.loads(board.read_text())["entries"])
     r = _cli("compare", tmp_path / "naive.jsonl", tmp_path / "tiny.jsonl", "--data", generated_split,
              "--names", "naive", "tiny-net", "--resamples", "200", "--json", tmp_path / "cmp.json")

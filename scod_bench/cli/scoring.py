@@ -22,6 +22,12 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def _training_data(text: str) -> tuple[str, ...]:
+    """``--training-data`` value: comma-separated items; ``none`` (or empty) for no training."""
+    items = tuple(s.strip() for s in text.split(",") if s.strip())
+    return () if items in ((), ("none",)) else items
+
+
 def cmd_submit(args) -> int:
     from scod_bench.evaluation.leaderboard import Method, Submission, backfill_scores, format_metric, submit
 
@@ -32,14 +38,16 @@ def cmd_submit(args) -> int:
         return 0
     if not args.name:
         raise ScodError("submit needs --name (the method name shown on the leaderboard), or --backfill")
-    official = {"yes": True, "no": False}[args.official_train]
-    sub = Submission(args.predictions, args.data, Method(args.name, args.description, args.url, args.parameters),
-                     args.submitter, args.notes, official)
+    sub = Submission(args.predictions, args.data,
+                     Method(args.name, args.description, args.url, args.parameters, args.short_name),
+                     args.submitter, args.notes, args.training_data, args.track, args.ablation)
     entry = submit(sub, args.leaderboard)
     m, d = entry["metrics"], entry["dataset"]
     print(f"added {entry['method']['name']!r} on {d['version']}/{d['split']} ({d['size']} tuples) to "
-          f"{args.leaderboard}: movable IoU {format_metric(m['movable_iou'], False)}, immovable acc "
-          f"{format_metric(m['immovable_accuracy'], True)}, free-space acc {format_metric(m['free_space_accuracy'], True)}")
+          f"{args.leaderboard} ({entry['track']} track{', ablation' if entry['ablation'] else ''}, release "
+          f"{entry['release'] or 'none matched'}): movable IoU {format_metric(m['movable_iou'], False)}, immovable "
+          f"acc {format_metric(m['immovable_accuracy'], True)}, free-space acc "
+          f"{format_metric(m['free_space_accuracy'], True)}")
     return 0
 
 
@@ -47,7 +55,8 @@ def cmd_leaderboard(args) -> int:
     from scod_bench.core.atomic import write_atomic
     from scod_bench.evaluation.leaderboard import load, render
 
-    text = render(load(args.leaderboard), args.format, args.sort, path=Path(args.leaderboard))
+    text = render(load(args.leaderboard), args.format, args.sort, path=Path(args.leaderboard), page=args.page,
+                  main_size=args.main_size)
     if args.out:
         write_atomic(args.out, text)
         print(f"wrote {args.out}")
@@ -137,16 +146,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     sm.add_argument("--parameters", type=int, default=None, help="number of model parameters")
     sm.add_argument("--submitter", default="", help="who submits (name or handle)")
     sm.add_argument("--notes", default="", help="free text: training budget, device...")
-    sm.add_argument("--official-train", choices=["yes", "no"], default="yes",
-                    help="trained only on the official train split? (default: yes)")
+    sm.add_argument("--training-data", type=_training_data, default=None, metavar="SPLIT[,SPLIT...]",
+                    help="what the method was trained on: comma-separated split names (e.g. train or "
+                         "train-dr,train-dr-drift) or free-text items; required; 'none' for a method without "
+                         "training")
+    sm.add_argument("--track", choices=["standard", "open"], default=None,
+                    help="standard: trained only on the release's official training split(s), model selection on "
+                         "val; open: anything else (default: standard when every --training-data item is an "
+                         "official training split, else open)")
+    sm.add_argument("--short-name", default=None,
+                    help="name in tables and charts, at most 40 characters (default: --name if that short)")
+    sm.add_argument("--ablation", action="store_true",
+                    help="a variant or training stage of a method: listed with the ablations, not in the main table")
     _add_leaderboard_arg(sm)
     sm.set_defaults(func=cmd_submit)
 
     lb = sub.add_parser("leaderboard", help="render the leaderboard as Markdown, HTML or JSON",
-                        description="Render leaderboard.json: one table per test split (and size); Markdown "
-                                    "sorted by --sort, HTML sortable by clicking a metric header.")
+                        description="Render leaderboard.json: a main table (one row per method on the full test "
+                                    "splits, track and release, method details), then every entry (ablations, "
+                                    "superseded and reduced-size entries) in one table per split and size. "
+                                    "Markdown: --page main (README.md) or ablations (ablations.md); HTML: one "
+                                    "page with both, charts, sortable by clicking a metric header.")
     _add_leaderboard_arg(lb)
     lb.add_argument("--format", choices=["md", "html", "json"], default="md", help="default: md")
+    lb.add_argument("--page", choices=["main", "ablations"], default="main",
+                    help="Markdown page: main (README.md) or ablations (ablations.md) (default: main)")
+    lb.add_argument("--main-size", default="full",
+                    help="size name of the splits the main table ranks (default: full)")
     lb.add_argument("--sort", choices=["movable_iou", "immovable_accuracy", "free_space_accuracy"],
                     default="movable_iou", help="Markdown sort key (default: movable_iou)")
     lb.add_argument("--out", type=Path, default=None, help="output file (default: stdout)")

@@ -87,7 +87,7 @@ def cmd_demo(args) -> int:
     print(f"  splits:       {cfg.out / 'data' / cfg.version / cfg.size}/<split>/")
     print(f"  predictions:  {cfg.out / 'predictions'}/<baseline>/<split>.jsonl")
     print(f"  reports:      {cfg.out / 'reports'}/<baseline>/<split>.json")
-    print(f"  leaderboard:  {files['leaderboard']['json']} (+ README.md, index.html)")
+    print(f"  leaderboard:  {files['leaderboard']['json']} (+ README.md, ablations.md, index.html)")
     for split, path in files.get("figures", {}).items():
         print(f"  figure:       {path}")
     for pred, path in files.get("map", {}).items():

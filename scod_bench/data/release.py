@@ -2,10 +2,13 @@
 
 File format (JSON)::
 
-    {"version": "v1", "splits": {SPLIT: {SIZE_NAME: {
+    {"version": "v1", "official_train": ["train", ...], "splits": {SPLIT: {SIZE_NAME: {
         "size": N, "outcome_counts": {...}, "software": {...}, "renderer": {...},
         "files": [{"path": "data/<shard>.parquet", "bytes": B, "sha256": HEX, "num_rows": R,
                    "rows": ["<id> <labels> <experiment> <pixels> <diagnostics> <summary>", ...]}]}}}}
+
+``official_train`` names the release's official training splits (the leaderboard's standard track,
+docs/evaluation.md "Tracks").
 
 ``rows`` holds one line per shard row: its id and a 16-hex digest (first 64 bits of sha256) of
 each content group (``DIGEST_GROUPS``, in that order), so that a split whose container bytes differ can still be compared with the
@@ -176,6 +179,33 @@ def load_release(version: str = "v1", path: Path | None = None) -> dict[str, Any
     if rel.get("version") != version:
         raise ScodError(f"{p} pins version {rel.get('version')!r}, not {version!r}")
     return rel
+
+
+def official_train(version: str = "v1", path: Path | None = None) -> list[str]:
+    """The official training splits of ``version`` (its base version's ``official_train``); a ScodError if
+    the release names none."""
+    base = version.split("+")[0]
+    rel = load_release(base, path)
+    names = rel.get("official_train")
+    if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names):
+        where = path if path is not None else release_path(base)
+        raise ScodError(f"{where} names no official training splits (a list of split names under "
+                        "'official_train'); add it to the release file")
+    return list(names)
+
+
+def matching_revision(split_dir: Path, release: dict[str, Any]) -> int | None:
+    """The release revision of the pinned entry of ``split_dir``'s split whose shard sha256s are exactly those
+    its ``manifest.json`` lists (any size); None when no entry matches (unpinned or regenerated data)."""
+    try:
+        m = json.loads((Path(split_dir) / "manifest.json").read_text())
+        shas = sorted(f["sha256"] for f in m["files"])
+    except (OSError, json.JSONDecodeError, KeyError, TypeError) as e:
+        raise ScodError(f"{split_dir}: no readable manifest.json ({e})") from None
+    for entry in release.get("splits", {}).get(m.get("split"), {}).values():
+        if sorted(f["sha256"] for f in entry["files"]) == shas:
+            return entry_revision(entry)
+    return None
 
 
 def release_entry(release: dict[str, Any], split: str, size_name: str) -> dict[str, Any]:

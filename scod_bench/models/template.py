@@ -68,7 +68,7 @@ scod-bench train --model {dir}/{file}:{cls} --config {dir}/{config} --data DATA/
 # predict a test split, also on swapped inputs (order-swap consistency)
 scod-bench predict --checkpoint runs/{name}/model.pt --data DATA/test-id --out {name}-test-id.jsonl --swap
 # score it and add it to a leaderboard
-scod-bench submit {name}-test-id.jsonl --data DATA/test-id --name "{title}" --leaderboard leaderboard/leaderboard.json
+scod-bench submit {name}-test-id.jsonl --data DATA/test-id --name "{title}" --leaderboard leaderboard/leaderboard.json --training-data train
 # compare it with a baseline on the same tuples (paired bootstrap, McNemar, Holm)
 scod-bench predict --checkpoint baselines/checkpoints/naive.pt --data DATA/test-id --out naive-test-id.jsonl --swap
 scod-bench compare naive-test-id.jsonl {name}-test-id.jsonl --data DATA/test-id --names naive {name} --plot {name}-vs-naive.png

@@ -49,26 +49,31 @@ class Baseline:
     checkpoint: str
     """File name in ``DemoConfig.checkpoints``."""
     label: str
-    """Leaderboard method name."""
+    """Leaderboard method name (at most 40 characters: also its short name)."""
     description: str
+    training_data: tuple[str, ...] = ()
+    """The splits the checkpoint was trained on (its leaderboard track follows from them)."""
 
 
 BASELINES = (
     Baseline("naive", "naive.pt", "naive subtraction (demo)",
-             "max-channel |obs1-obs2| > tau + 3x3 opening; tau fitted on v1 mini val (baselines/checkpoints)"),
+             "max-channel |obs1-obs2| > tau + 3x3 opening; tau fitted on v1 mini val (baselines/checkpoints)",
+             ("train",)),
     Baseline("aligned-subtraction", "aligned-subtraction.pt", "aligned subtraction (demo)",
              "phase-correlation alignment + residual difference + hysteresis + connected components (OpenCV); "
-             "thresholds fitted on v1 mini val (baselines/checkpoints)"),
+             "thresholds fitted on v1 mini val (baselines/checkpoints)", ()),
     Baseline("diff-unet-small", "diff-unet-small.pt", "diff-unet small (demo)",
-             "difference-aware U-Net, width 16, shipped CPU checkpoint (baselines/checkpoints; baselines/README.md)"),
+             "difference-aware U-Net, width 16, shipped CPU checkpoint (baselines/checkpoints; baselines/README.md)",
+             ("train",)),
     Baseline("flownet-s-small-diff", "flownet-s-small-diff-nudge-small.pt", "FlowNet-S-mask small + |Δ| input (demo)",
              "width 0.25, input also |obs1-obs2|; the best shipped FlowNet-S CPU checkpoint, trained on "
              "train-dr-blocked, then train-dr-nudge and train-dr-nudge-small (baselines/checkpoints; recipe in "
-             "baselines/README.md)"),
+             "baselines/README.md)", ("train-dr-blocked", "train-dr-nudge", "train-dr-nudge-small")),
     Baseline("raft-small-diff", "raft-small-diff-nudge-small.pt", "RAFT-mask small + |Δ| context (demo)",
              "RAFT-small widths, context also |obs1-obs2|; the best shipped RAFT CPU checkpoint, trained on "
              "train-dr, then train-dr-drift, train-dr-blocked, train-dr-nudge and train-dr-nudge-small "
-             "(baselines/checkpoints; recipe in baselines/README.md)"),
+             "(baselines/checkpoints; recipe in baselines/README.md)",
+             ("train-dr", "train-dr-drift", "train-dr-blocked", "train-dr-nudge", "train-dr-nudge-small")),
 )
 
 
@@ -295,14 +300,17 @@ class Demo:
             params = sum(p.numel() for p in self.model(b).parameters())
             sub = Submission(self._pred_path(b, split), self.split_dir(split),
                              Method(b.label, b.description, None, int(params)), submitter="scod-bench demo",
-                             notes=f"scod-bench demo, {self.cfg.size} splits, shipped checkpoint {b.checkpoint}")
+                             notes=f"scod-bench demo, {self.cfg.size} splits, shipped checkpoint {b.checkpoint}",
+                             training_data=b.training_data)
             submit(sub, path)
             added += 1
         doc = load(path)
-        write_atomic(d / "README.md", render(doc, "md", path=path))
-        write_atomic(d / "index.html", render(doc, "html", path=path))
+        size = self.cfg.size if not str(self.cfg.size).isdigit() else "custom"  # the splits' size name
+        write_atomic(d / "README.md", render(doc, "md", path=path, main_size=size))
+        write_atomic(d / "ablations.md", render(doc, "md", path=path, page="ablations", main_size=size))
+        write_atomic(d / "index.html", render(doc, "html", path=path, main_size=size))
         self.summary["files"]["leaderboard"] = {"json": str(path), "markdown": str(d / "README.md"),
-                                                "html": str(d / "index.html")}
+                                                "ablations": str(d / "ablations.md"), "html": str(d / "index.html")}
         return added == 0
 
     def figure(self, split: str) -> bool:
