@@ -127,3 +127,30 @@ def test_furniture_object_start_raises_the_arm_just_above_the_top(session):
     session.set_start(start)
     clearance = session.lowest_gripper_point() - start.info["top_height"]
     assert 0.02 < clearance < 0.10
+
+
+def test_an_arm_blocked_by_a_wall_stops_and_the_base_holds_its_place(session):
+    """A blocked SC-experiment changes the arm, as a braked base would let it (sim.env.BASE_DAMPING): the
+    base's two final positions stay within a quarter of the labeller's tolerance (with ManiSkill's base drive
+    the arm pushed the base 80 mm away here)."""
+    from scod_bench.generation.label import LabelConfig
+
+    d, tol = _scripted(session, wall=True).meta["diagnostics"], LabelConfig()
+    assert d["max_joint_diff"] > 10 * tol.joint_tol
+    assert d["base_pos_diff"] < tol.base_pos_tol / 4
+
+
+def test_a_blocked_tuple_of_test_id_differs_in_the_arm_not_in_the_base(generated_split):
+    """Row 1 of v1 test-id is *different*: its arm is blocked (beyond the joint tolerance) while the base stays
+    within the base tolerance, as in every blocked experiment of a base that holds its place."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from scod_bench.generation.label import LabelConfig
+
+    rows = [r for p in sorted((generated_split / "data").glob("*.parquet")) for r in pq.read_table(p).to_pylist()]
+    row, tol = rows[1], LabelConfig()
+    d = json.loads(row["diagnostics"])
+    assert row["outcome"] == 1
+    assert d["max_joint_diff"] > tol.joint_tol and d["base_pos_diff"] < tol.base_pos_tol

@@ -228,8 +228,8 @@ def submit(sub: Submission, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = E
         raise LeaderboardError("--name must not be empty")
     short = short_name_of(sub.method)
     if sub.training_data is None:
-        raise LeaderboardError("state what the method was trained on: --training-data SPLIT [SPLIT ...] (split "
-                               "names or free text; the option alone for a method without training)")
+        raise LeaderboardError("state what the method was trained on: --training-data SPLIT[,SPLIT...] (split "
+                               "names or free text; 'none' for a method without training)")
     if sub.track is not None and sub.track not in TRACKS:
         raise LeaderboardError(f"--track must be standard or open, got {sub.track!r}")
     report, scores = evaluate_with_scores(sub.predictions, sub.data, cfg)

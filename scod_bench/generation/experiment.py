@@ -26,7 +26,7 @@ from scod_bench.sim.state import StartState
 
 from .label import LabelConfig, StateVerdict, label_outcome, state_verdict
 
-GENERATOR_VERSION = "1.1.0"
+GENERATOR_VERSION = "1.2.0"
 MAX_START_ATTEMPTS = 5
 
 

@@ -31,6 +31,14 @@ SIM_FREQ = 100
 CONTROL_FREQ = 10
 ARM_STIFFNESS = 1e4  # N m / rad (ManiSkill's Fetch: 1e3)
 ARM_DAMPING = 2e2  # N m s / rad (ManiSkill's Fetch: 1e2)
+BASE_DAMPING = 1e5  # N s / m and N m s / rad on the base's x, y, yaw joints (ManiSkill's Fetch: 1e3)
+BASE_FORCE_LIMIT = 1e5  # N, N m (ManiSkill's Fetch: 500)
+"""The base holds its place as a braked base does. Its drive is velocity-only (target 0 while it is not
+commanded): nothing but damping resists a push. With ManiSkill's 1e3 / 500 N on a floor plane, an arm
+pressing an immovable object pushed the base away instead of stopping (blocked experiments of v1 test-id,
+generator 1.1.0: base 31 mm / 24 mrad apart, arm within 0.8 mrad, medians of 667; the scripted wall of
+tests/test_sc_experiment.py: 80 mm). At 1e5 the arm is blocked and the base moves about a millimetre
+(scripted wall: 1.5 mm, 0.31 rad of arm; at 1e4: 9 mm)."""
 
 
 @register_agent(override=True)
@@ -41,13 +49,17 @@ class FetchHeadCamera(Fetch):
 
     @property
     def _controller_configs(self):
-        """ManiSkill's configs with a stiffer arm drive: PD tracking lag is D/K x speed, so
-        K = 1e4, D = 2e2 keeps it at 0.02 rad at 1 rad/s, below the session's target lead."""
+        """ManiSkill's configs with a stiffer arm drive (PD tracking lag is D/K x speed, so K = 1e4,
+        D = 2e2 keeps it at 0.02 rad at 1 rad/s, below the session's target lead) and a base that holds
+        its place (``BASE_DAMPING``, ``BASE_FORCE_LIMIT``)."""
         configs = super()._controller_configs
         for mode in configs.values():
             arm = mode["arm"]
             if hasattr(arm, "stiffness") and not isinstance(arm.stiffness, (list, tuple)):
                 arm.stiffness, arm.damping = ARM_STIFFNESS, ARM_DAMPING
+            base = mode.get("base")
+            if base is not None:
+                base.damping, base.force_limit = BASE_DAMPING, BASE_FORCE_LIMIT
         return configs
 
     @property
