@@ -88,14 +88,16 @@ def test_committed_main_table_has_one_row_per_baseline_family_and_no_ablation():
 
 
 def test_committed_entries_state_track_training_data_and_release():
-    from scod_bench.data.release import official_train
+    from scod_bench.data.release import entry_revision, load_release, official_train
 
-    doc = load(REPO / "leaderboard" / "leaderboard.json")
+    doc, pinned = load(REPO / "leaderboard" / "leaderboard.json"), load_release("v1")["splits"]
     for e in doc["entries"]:
         if e["kind"] == "reported":
             assert (e["track"], e["training_data"], e["release"]) == (None, None, None)
         else:
-            assert e["release"] == "v1 r1" and isinstance(e["training_data"], list)
+            assert e["release"] in ("v1 r1", "v1 r2") and isinstance(e["training_data"], list)
+            if e["release"] == "v1 r2":  # scored on a split the release now pins as revision 2
+                assert entry_revision(pinned[e["dataset"]["split"]][e["dataset"]["size_name"]]) == 2
             assert e["track"] == ("standard" if set(e["training_data"]) <= set(official_train("v1")) else "open")
 
 
