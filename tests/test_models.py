@@ -23,7 +23,7 @@ from scod_bench.models.train import TrainRequest, train
 PARAMS = {"flownet-s": (38.0e6, 39.5e6), "flownet-s-small": (2.2e6, 2.6e6), "raft": (5.0e6, 5.5e6),
           "raft-small": (0.9e6, 1.1e6), "naive": (0, 0), "aligned-subtraction": (0, 0), "diff-unet": (1.8e6, 2.1e6),
           "diff-unet-small": (0.45e6, 0.52e6), "raft-small-diff": (0.9e6, 1.1e6),
-          "flownet-s-small-diff": (2.2e6, 2.6e6)}
+          "flownet-s-small-diff": (2.2e6, 2.6e6), "diff-unet-small-outcome": (0.46e6, 0.53e6)}
 USER_MODEL = '''
 from dataclasses import dataclass
 import torch
@@ -49,7 +49,7 @@ def batch(generated_split):
     ds = SCODDataset(generated_split)
     items = [ds[i] for i in range(len(ds))]
     return (torch.stack([it["obs1"] for it in items]), torch.stack([it["obs2"] for it in items]),
-            torch.stack([it["masks"] for it in items]))
+            torch.stack([it["masks"] for it in items]), torch.stack([it["outcome"] for it in items]))
 
 
 def test_every_baseline_is_registered():
@@ -67,12 +67,13 @@ def test_forward_on_a_128_batch_gives_two_full_resolution_logit_maps(name, batch
 
 
 @pytest.mark.parametrize("name, overrides, lr", [("flownet-s-small", {}, 1e-3), ("raft-small", {"iters": 3}, 1e-3),
-                                                ("diff-unet", {"width": 16}, 1e-2)])
+                                                ("diff-unet", {"width": 16}, 1e-2),
+                                                ("diff-unet-small-outcome", {}, 1e-3)])
 def test_a_few_steps_on_a_fixed_batch_reduce_the_loss(name, overrides, lr, batch):
     torch.manual_seed(0)
     model = build_model(name, overrides).train()
     opt = torch.optim.Adam(model.parameters(), lr=lr)
-    obs1, obs2, masks = batch
+    obs1, obs2, masks, _ = batch
     losses = []
     for _ in range(15):
         loss = model.loss(model(obs1, obs2), masks)
@@ -81,6 +82,36 @@ def test_a_few_steps_on_a_fixed_batch_reduce_the_loss(name, overrides, lr, batch
         opt.step()
         losses.append(loss.item())
     assert losses[-1] < 0.7 * losses[0], losses
+
+
+def test_the_outcome_encoded_in_target_masks_is_the_labelled_outcome(batch):
+    from scod_bench.models.diff_unet import outcome_of_masks
+
+    _, _, masks, outcome = batch
+    assert len(set(outcome.tolist())) == 3 and torch.equal(outcome_of_masks(masks), outcome)
+
+
+@pytest.mark.parametrize("call, coverage", [("identical", 0.0), ("different", 1.0)])
+def test_an_outcome_head_sure_of_identical_or_different_gives_the_labellers_masks(call, coverage, batch):
+    from scod_bench.core.tuples import OUTCOMES
+    from scod_bench.evaluation.metrics import OutcomeRule
+
+    model = build_model("diff-unet-small-outcome").eval()
+    with torch.no_grad():
+        model.outcome[-1].bias.copy_(torch.tensor([30.0 if o == call else -30.0 for o in OUTCOMES]))
+        masks = torch.sigmoid(final_logits(model(batch[0], batch[1]))) > 0.5
+    assert masks.float().mean().item() == coverage
+    cov = masks.float().mean((2, 3))
+    assert {OutcomeRule().classify(float(a), float(b)) for a, b in cov} == {OUTCOMES.index(call)}
+
+
+def test_the_outcome_call_is_the_same_in_either_order_and_the_masks_swap(batch):
+    torch.manual_seed(0)
+    model = build_model("diff-unet-small-outcome").eval()
+    with torch.no_grad():
+        call_a, masks_a = model(batch[0], batch[1])
+        call_b, masks_b = model(batch[1], batch[0])
+    assert torch.allclose(call_a, call_b, atol=1e-5) and torch.allclose(masks_a, masks_b.flip(1), atol=1e-4)
 
 
 def test_checkpoint_round_trips_weights_and_config(tmp_path, batch):
@@ -207,7 +238,7 @@ def test_shipped_baseline_configs_are_valid(path):
     make_train_config(cls, train_over)
 
 
-@pytest.mark.parametrize("stem", ["raft-small-diff-mix", "flownet-s-small-diff-mix"])
+@pytest.mark.parametrize("stem", ["raft-small-diff-mix", "flownet-s-small-diff-mix", "diff-unet-small-outcome-mix"])
 def test_a_from_scratch_recipe_names_its_model_so_train_needs_no_model_option(stem):
     from scod_bench.models.train import config_model
 

@@ -6,6 +6,15 @@ mask1 = net(obs1, obs2) and mask2 = net(obs2, obs1), so swapping the inputs swap
 (order-swap consistency 1 by construction). Encoder: ``depth`` levels of two 3x3 conv + GroupNorm + ReLU,
 widths ``width`` x (1, 2, 4, ...), 2x2 max-pooling between them; decoder: bilinear upsampling, skip
 concatenation, two 3x3 convs per level; a 1x1 head. H and W must be divisible by 2^(depth - 1).
+
+Documented variant ``diff-unet-small-outcome`` (``outcome_head``): the pair is also called as a whole.
+The deepest features of both orders are average- and max-pooled, summed over the two orders (so the call
+does not depend on the order) and read by a two-layer MLP into outcome probabilities (p_identical,
+p_different, p_moved) (``core.tuples.OUTCOMES`` order). The masks it outputs are then
+p = p_different + p_moved * sigmoid(m), m the per-pixel map: all ones for *different*, all zeros for
+*identical*, the map for *moved* — the labeller's own convention, so the evaluator's coverage rule reads
+the call back from the masks. Loss: BCE on p plus cross-entropy on the outcome the target masks encode
+(all ones -> different, all zeros -> identical, else moved), weight ``outcome_weight``.
 """
 
 from __future__ import annotations
@@ -18,8 +27,24 @@ from torch import nn
 
 from scod_bench.core.errors import ConfigError
 
+from scod_bench.core.tuples import OUTCOMES
+
 from . import register_model
 from .base import MaskModel
+
+IDENTICAL, DIFFERENT, MOVED = (OUTCOMES.index(o) for o in ("identical", "different", "moved"))
+EPS = 1e-6
+"""Mask probabilities are clamped to [EPS, 1 - EPS] before the logit (finite logits and losses)."""
+
+
+def outcome_of_masks(masks: torch.Tensor) -> torch.Tensor:
+    """B int64 outcome indices of B x 2 x H x W {0, 1} target masks: different if all ones, identical if
+    all zeros, else moved (the labeller's convention)."""
+    flat = masks.flatten(1)
+    out = torch.full((masks.shape[0],), MOVED, dtype=torch.long, device=masks.device)
+    out[flat.amax(1) < 0.5] = IDENTICAL
+    out[flat.amin(1) > 0.5] = DIFFERENT
+    return out
 
 
 def _block(cin: int, cout: int, groups: int) -> nn.Sequential:
@@ -30,8 +55,10 @@ def _block(cin: int, cout: int, groups: int) -> nn.Sequential:
 
 @register_model("diff-unet")
 @register_model("diff-unet-small", preset={"width": 16})
+@register_model("diff-unet-small-outcome", preset={"width": 16, "outcome_head": True})
 class DiffUNet(MaskModel):
-    """obs B x 3 x H x W in [0, 1] -> B x 2 x H x W mask logits (channel 0 for obs1, 1 for obs2)."""
+    """obs B x 3 x H x W in [0, 1] -> B x 2 x H x W mask logits (channel 0 for obs1, 1 for obs2); with
+    ``outcome_head`` a list [B x 3 outcome logits, B x 2 x H x W composed mask logits]."""
 
     @dataclass
     class Config:
@@ -41,20 +68,26 @@ class DiffUNet(MaskModel):
         """Resolution levels, including the full-resolution one."""
         groups: int = 8
         """GroupNorm groups."""
+        outcome_head: bool = False
+        """Call the pair's outcome with a pooled-feature head and compose the masks from it (module doc)."""
+        outcome_weight: float = 1.0
+        """Weight of the outcome cross-entropy in the loss (with ``outcome_head``)."""
 
     def __init__(self, cfg: "DiffUNet.Config"):
         super().__init__(cfg)
-        if cfg.depth < 2 or cfg.width < 4:
-            raise ConfigError("diff-unet needs depth >= 2 and width >= 4")
+        if cfg.depth < 2 or cfg.width < 4 or cfg.outcome_weight < 0:
+            raise ConfigError("diff-unet needs depth >= 2, width >= 4 and outcome_weight >= 0")
         widths = [cfg.width * 2 ** i for i in range(cfg.depth)]
         self.down = nn.ModuleList([_block(9, widths[0], cfg.groups)] +
                                   [_block(widths[i - 1], widths[i], cfg.groups) for i in range(1, cfg.depth)])
         self.up = nn.ModuleList([_block(widths[i + 1] + widths[i], widths[i], cfg.groups)
                                  for i in reversed(range(cfg.depth - 1))])
         self.head = nn.Conv2d(widths[0], 1, 1)
+        self.outcome = (nn.Sequential(nn.Linear(2 * widths[-1], 64), nn.ReLU(inplace=True),
+                                      nn.Linear(64, len(OUTCOMES))) if cfg.outcome_head else None)
 
-    def one_way(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        """B x 1 x H x W logits of where ``x`` differs from ``y``."""
+    def _features(self, x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B x 1 x H x W logits of where ``x`` differs from ``y``, B x C x h x w deepest features)."""
         h = torch.cat([x * 2 - 1, y * 2 - 1, (x - y).abs()], 1)
         skips = []
         for i, block in enumerate(self.down):
@@ -65,15 +98,33 @@ class DiffUNet(MaskModel):
         for block, skip in zip(self.up, reversed(skips[:-1])):
             h = F.interpolate(h, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             h = block(torch.cat([h, skip], 1))
-        return self.head(h)
+        return self.head(h), skips[-1]
+
+    def one_way(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """B x 1 x H x W logits of where ``x`` differs from ``y``."""
+        return self._features(x, y)[0]
 
     def forward(self, obs1: torch.Tensor, obs2: torch.Tensor) -> torch.Tensor:
         side = 2 ** (self.cfg.depth - 1)
         if obs1.shape[-1] % side or obs1.shape[-2] % side:
             raise ConfigError(f"diff-unet with depth {self.cfg.depth} needs H and W divisible by {side}")
         b = obs1.shape[0]
-        both = self.one_way(torch.cat([obs1, obs2]), torch.cat([obs2, obs1]))  # one pass for both orders
-        return torch.cat([both[:b], both[b:]], 1)
+        both, deep = self._features(torch.cat([obs1, obs2]), torch.cat([obs2, obs1]))  # one pass, both orders
+        maps = torch.cat([both[:b], both[b:]], 1)
+        if self.outcome is None:
+            return maps
+        pooled = torch.cat([deep.mean((2, 3)), deep.amax((2, 3))], 1)
+        call = self.outcome(pooled[:b] + pooled[b:])  # B x 3, the same for either order
+        p = call.softmax(1)
+        masks = p[:, DIFFERENT, None, None, None] + p[:, MOVED, None, None, None] * torch.sigmoid(maps)
+        return [call, torch.logit(masks.clamp(EPS, 1 - EPS))]
+
+    def loss(self, outputs, masks: torch.Tensor) -> torch.Tensor:
+        if self.outcome is None:
+            return super().loss(outputs, masks)
+        call, logits = outputs
+        return (F.binary_cross_entropy_with_logits(logits, masks)
+                + self.cfg.outcome_weight * F.cross_entropy(call, outcome_of_masks(masks)))
 
     @classmethod
     def recipe(cls) -> dict:
