@@ -91,18 +91,30 @@ def test_the_outcome_encoded_in_target_masks_is_the_labelled_outcome(batch):
     assert len(set(outcome.tolist())) == 3 and torch.equal(outcome_of_masks(masks), outcome)
 
 
+@pytest.mark.parametrize("compose", ["soft", "hard"])
 @pytest.mark.parametrize("call, coverage", [("identical", 0.0), ("different", 1.0)])
-def test_an_outcome_head_sure_of_identical_or_different_gives_the_labellers_masks(call, coverage, batch):
+def test_an_outcome_head_sure_of_identical_or_different_gives_the_labellers_masks(call, coverage, compose, batch):
     from scod_bench.core.tuples import OUTCOMES
     from scod_bench.evaluation.metrics import OutcomeRule
 
-    model = build_model("diff-unet-small-outcome").eval()
+    model = build_model("diff-unet-small-outcome", {"outcome_masks": compose}).eval()
     with torch.no_grad():
         model.outcome[-1].bias.copy_(torch.tensor([30.0 if o == call else -30.0 for o in OUTCOMES]))
         masks = torch.sigmoid(final_logits(model(batch[0], batch[1]))) > 0.5
     assert masks.float().mean().item() == coverage
     cov = masks.float().mean((2, 3))
     assert {OutcomeRule().classify(float(a), float(b)) for a, b in cov} == {OUTCOMES.index(call)}
+
+
+def test_hard_outcome_masks_are_the_map_itself_where_the_call_is_moved(batch):
+    from scod_bench.core.tuples import OUTCOMES
+
+    model = build_model("diff-unet-small-outcome", {"outcome_masks": "hard"}).eval()
+    with torch.no_grad():
+        model.outcome[-1].bias.copy_(torch.tensor([30.0 if o == "moved" else -30.0 for o in OUTCOMES]))
+        _, masks = model(batch[0], batch[1])
+        maps = torch.cat([model.one_way(batch[0], batch[1]), model.one_way(batch[1], batch[0])], 1)
+    assert torch.allclose(masks, maps, atol=1e-5)
 
 
 def test_the_outcome_call_is_the_same_in_either_order_and_the_masks_swap(batch):

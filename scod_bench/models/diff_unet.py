@@ -72,11 +72,15 @@ class DiffUNet(MaskModel):
         """Call the pair's outcome with a pooled-feature head and compose the masks from it (module doc)."""
         outcome_weight: float = 1.0
         """Weight of the outcome cross-entropy in the loss (with ``outcome_head``)."""
+        outcome_masks: str = "soft"
+        """How inference composes the masks from the call: "soft" (p_different + p_moved * sigmoid(m), as in
+        training) or "hard" (the most probable outcome decides: all ones, all zeros, or sigmoid(m) itself)."""
 
     def __init__(self, cfg: "DiffUNet.Config"):
         super().__init__(cfg)
-        if cfg.depth < 2 or cfg.width < 4 or cfg.outcome_weight < 0:
-            raise ConfigError("diff-unet needs depth >= 2, width >= 4 and outcome_weight >= 0")
+        if cfg.depth < 2 or cfg.width < 4 or cfg.outcome_weight < 0 or cfg.outcome_masks not in ("soft", "hard"):
+            raise ConfigError("diff-unet needs depth >= 2, width >= 4, outcome_weight >= 0 and outcome_masks "
+                              f"'soft' or 'hard' (got {cfg.outcome_masks!r})")
         widths = [cfg.width * 2 ** i for i in range(cfg.depth)]
         self.down = nn.ModuleList([_block(9, widths[0], cfg.groups)] +
                                   [_block(widths[i - 1], widths[i], cfg.groups) for i in range(1, cfg.depth)])
@@ -115,9 +119,18 @@ class DiffUNet(MaskModel):
             return maps
         pooled = torch.cat([deep.mean((2, 3)), deep.amax((2, 3))], 1)
         call = self.outcome(pooled[:b] + pooled[b:])  # B x 3, the same for either order
+        if self.cfg.outcome_masks == "hard" and not self.training:
+            return [call, self._hard_masks(call, maps)]
         p = call.softmax(1)
         masks = p[:, DIFFERENT, None, None, None] + p[:, MOVED, None, None, None] * torch.sigmoid(maps)
         return [call, torch.logit(masks.clamp(EPS, 1 - EPS))]
+
+    @staticmethod
+    def _hard_masks(call: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+        """B x 2 x H x W logits: the map where the call is *moved*, else saturated ones or zeros."""
+        sure = torch.logit(torch.tensor(1 - EPS, dtype=maps.dtype, device=maps.device))
+        pick = call.argmax(1)[:, None, None, None].expand_as(maps)
+        return torch.where(pick == MOVED, maps, torch.where(pick == DIFFERENT, sure, -sure))
 
     def loss(self, outputs, masks: torch.Tensor) -> torch.Tensor:
         if self.outcome is None:
