@@ -78,7 +78,7 @@ def test_committed_main_table_has_one_row_per_baseline_family_and_no_ablation():
     doc = load(REPO / "leaderboard" / "leaderboard.json")
     rows = main_table(doc)
     assert sorted(e["method"]["short_name"] for r in rows for e in list(r["entries"].values())[:1]) == [
-        "FlowNet-S-mask small + |Δ|", "RAFT-mask small + |Δ|", "aligned subtraction", "diff-unet small",
+        "FlowNet-S-mask small + |Δ|", "RAFT-mask small + |Δ|", "aligned subtraction", "diff-unet small + outcome",
         "naive subtraction"]
     assert not any(e["ablation"] for r in rows for e in r["entries"].values())
     main_md = render_markdown(doc).split("## Method details")[0]
