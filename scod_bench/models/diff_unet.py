@@ -26,7 +26,6 @@ import torch.nn.functional as F
 from torch import nn
 
 from scod_bench.core.errors import ConfigError
-
 from scod_bench.core.tuples import OUTCOMES
 
 from . import register_model
@@ -108,7 +107,7 @@ class DiffUNet(MaskModel):
         """B x 1 x H x W logits of where ``x`` differs from ``y``."""
         return self._features(x, y)[0]
 
-    def forward(self, obs1: torch.Tensor, obs2: torch.Tensor) -> torch.Tensor:
+    def forward(self, obs1: torch.Tensor, obs2: torch.Tensor) -> torch.Tensor | list[torch.Tensor]:
         side = 2 ** (self.cfg.depth - 1)
         if obs1.shape[-1] % side or obs1.shape[-2] % side:
             raise ConfigError(f"diff-unet with depth {self.cfg.depth} needs H and W divisible by {side}")
@@ -132,7 +131,7 @@ class DiffUNet(MaskModel):
         pick = call.argmax(1)[:, None, None, None].expand_as(maps)
         return torch.where(pick == MOVED, maps, torch.where(pick == DIFFERENT, sure, -sure))
 
-    def loss(self, outputs, masks: torch.Tensor) -> torch.Tensor:
+    def loss(self, outputs: torch.Tensor | list[torch.Tensor], masks: torch.Tensor) -> torch.Tensor:
         if self.outcome is None:
             return super().loss(outputs, masks)
         call, logits = outputs
