@@ -9,6 +9,8 @@ import numpy as np
 
 OUTCOMES = ("identical", "different", "moved")
 """Outcome names, in ClassLabel order."""
+IDENTICAL, DIFFERENT, MOVED = (OUTCOMES.index(o) for o in ("identical", "different", "moved"))
+"""Their integer class indices (the stored ``outcome`` column, the evaluator's and the models' labels)."""
 
 
 @dataclass

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from scod_bench.core.tuples import OUTCOMES
+from scod_bench.core.tuples import DIFFERENT, IDENTICAL, MOVED, OUTCOMES
 
 from .evaluate import (
     FACTORS,
@@ -36,7 +36,7 @@ from .evaluate import (
     tuple_scores,
 )
 from .tuple_scores import TupleScores
-from .metrics import DIFFERENT, IDENTICAL, MOVED, BootstrapConfig, StratifiedBootstrap
+from .metrics import BootstrapConfig, StratifiedBootstrap
 
 PROTOCOL = "scod-compare-1"
 METRICS = ("movable_iou", "immovable_accuracy", "free_space_accuracy", "balanced_accuracy")

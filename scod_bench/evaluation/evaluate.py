@@ -25,12 +25,9 @@ import numpy as np
 
 from scod_bench import __version__
 from scod_bench.core.png import decode_mask
-from scod_bench.core.tuples import OUTCOMES
+from scod_bench.core.tuples import DIFFERENT, IDENTICAL, MOVED, OUTCOMES
 
 from .metrics import (
-    DIFFERENT,
-    IDENTICAL,
-    MOVED,
     BootstrapConfig,
     OutcomeRule,
     StratifiedBootstrap,

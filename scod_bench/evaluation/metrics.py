@@ -1,7 +1,7 @@
 """Metric functions of the evaluation protocol (pure NumPy; no simulator, no torch).
 
-Outcomes are integer class indices in ``tuples.OUTCOMES`` order:
-0 identical, 1 different, 2 moved.
+Outcomes are integer class indices in ``tuples.OUTCOMES`` order
+(``tuples.IDENTICAL``, ``DIFFERENT``, ``MOVED``).
 """
 
 from __future__ import annotations
@@ -10,9 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scod_bench.core.tuples import OUTCOMES
-
-IDENTICAL, DIFFERENT, MOVED = 0, 1, 2
+from scod_bench.core.tuples import DIFFERENT, IDENTICAL, MOVED, OUTCOMES
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:

@@ -26,12 +26,11 @@ import torch.nn.functional as F
 from torch import nn
 
 from scod_bench.core.errors import ConfigError
-from scod_bench.core.tuples import OUTCOMES
+from scod_bench.core.tuples import DIFFERENT, IDENTICAL, MOVED, OUTCOMES
 
 from . import register_model
 from .base import MaskModel
 
-IDENTICAL, DIFFERENT, MOVED = (OUTCOMES.index(o) for o in ("identical", "different", "moved"))
 EPS = 1e-6
 """Mask probabilities are clamped to [EPS, 1 - EPS] before the logit (finite logits and losses)."""
 
