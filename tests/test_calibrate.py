@@ -10,7 +10,7 @@ import numpy as np
 
 from scod_bench.models.calibrate import MaskCleanup
 
-CKPT = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints" / "diff-unet-small.pt"
+CKPT = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints" / "diff-unet-small-outcome-mix.pt"
 
 
 def test_cleanup_thresholds_and_drops_components_below_the_minimum_area():
@@ -38,7 +38,7 @@ def test_calibrate_writes_a_checkpoint_whose_cleanup_predict_applies(generated_s
     assert "val, fitted:" in r.stdout
     ckpt = torch.load(out, weights_only=True)
     model, name = load_model(None, out)
-    assert name == "diff-unet-small" and model.postprocess == MaskCleanup(**ckpt["postprocess"])
+    assert name == "diff-unet-small-outcome" and model.postprocess == MaskCleanup(**ckpt["postprocess"])
     plain = torch.load(CKPT, weights_only=True)
     assert all(torch.equal(plain["state_dict"][k], v) for k, v in ckpt["state_dict"].items())
     preds = tmp_path / "p.jsonl"

@@ -12,7 +12,7 @@ from scod_bench.core.errors import ConfigError
 from scod_bench.models.tta import VIEW_SETS, TestTimeViews
 
 CKPTS = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints"
-CKPT = CKPTS / "diff-unet-small.pt"
+CKPT = CKPTS / "diff-unet-small-outcome-mix.pt"
 FLOWNET = CKPTS / "flownet-s-small-diff-nudge-small.pt"
 """diff-unet is order-symmetric by its design; FlowNet-S is neither order-symmetric nor mirror-equivariant."""
 
