@@ -9,8 +9,21 @@ import numpy as np
 import pytest
 from scipy.stats import binomtest
 
-from scod_bench.evaluation.compare import compare_methods, holm, mcnemar_exact
-from scod_bench.evaluation.evaluate import EvaluationError, load_ground_truth
+from scod_bench.evaluation.compare import (
+    CompareConfig,
+    compare_methods,
+    compare_scores,
+    holm,
+    mcnemar_exact,
+    paired_movable_iou,
+)
+from scod_bench.evaluation.evaluate import (
+    EvaluationError,
+    load_ground_truth,
+    moved_sizes,
+    score_predictions,
+    tuple_scores,
+)
 from scod_bench.evaluation.metrics import BootstrapConfig, StratifiedBootstrap
 from scod_bench.evaluation.predictions import PredictionWriter
 
@@ -55,6 +68,15 @@ def test_the_deltas_are_b_minus_a_on_the_same_tuples(files, generated_split, gt)
     assert c["metrics"]["immovable_accuracy"]["delta"] == -1.0
     assert c["mcnemar"]["b_only_correct"] == 0 and c["mcnemar"]["a_only_correct"] == len(gt.ids) - identical
     assert rep["methods"][0]["metrics"]["balanced_accuracy"] == 1.0
+
+
+def test_the_movable_iou_comparison_alone_is_the_full_reports_one(files, gt):
+    cfg = CompareConfig(BootstrapConfig(resamples=500))
+    truth, empty = (tuple_scores(gt, score_predictions(f, gt, cfg.eval)[0], moved_sizes(gt)) for f in files)
+    full = compare_scores(["truth", "empty"], [("", "", truth), ("", "", empty)], {}, cfg)
+    alone = paired_movable_iou(truth, empty, cfg)
+    assert alone["delta"] < 0 and alone == {k: v for k, v in full["comparisons"][0]["metrics"]["movable_iou"].items()
+                                            if k in alone}
 
 
 def test_holm_adjusts_step_down_and_keeps_the_order():

@@ -113,6 +113,15 @@ def _metric_deltas(boot, truth, a: Method, b: Method, subset: np.ndarray) -> dic
     return out
 
 
+def paired_movable_iou(a: TupleScores, b: TupleScores, cfg: CompareConfig = CompareConfig()) -> dict[str, Any] | None:
+    """Δ movable IoU of ``b`` over ``a`` (scored on the same tuples) with its paired-bootstrap CI and two-sided
+    p-value, exactly as ``compare_scores`` reports it, without the other metrics and breakdowns; None if the
+    split has no moved tuple."""
+    if a.ids != b.ids or not np.array_equal(a.truth, b.truth):
+        raise EvaluationError("the two methods were scored on other tuples; a paired comparison needs the same split")
+    return _paired(StratifiedBootstrap(a.truth, cfg.bootstrap), a.pair_iou, b.pair_iou, a.truth == MOVED)
+
+
 def compare_methods(paths: list[str | Path], data: str | Path, names: list[str] | None = None,
                     cfg: CompareConfig = CompareConfig()) -> dict[str, Any]:
     """Compare predictions files 2..k with the first on the split in ``data``; a JSON-able report."""

@@ -364,7 +364,7 @@ def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.
     if path is None:
         return {}
     base = Path(path).parent
-    from .compare import CompareConfig, compare_scores, holm
+    from .compare import CompareConfig, holm, paired_movable_iou
     from .metrics import BootstrapConfig
 
     cfg = CompareConfig(BootstrapConfig(resamples=MARK_RESAMPLES))
@@ -379,9 +379,7 @@ def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.
         best, made = None, []
         for e, sc in rows:
             if best is not None and sc.ids == best[1].ids and e["method"]["name"] != best[0]["method"]["name"]:
-                rep = compare_scores([best[0]["method"]["name"], e["method"]["name"]],
-                                     [("", "", best[1]), ("", "", sc)], {}, cfg)
-                m = rep["comparisons"][0]["metrics"]["movable_iou"]
+                m = paired_movable_iou(best[1], sc, cfg)
                 if m is not None:
                     d = e["dataset"]
                     made.append((e, {"vs": best[0]["method"]["name"], "vs_short": best[0]["method"]["short_name"],
