@@ -32,7 +32,8 @@ def demo_run(tmp_path_factory):
 def test_demo_writes_splits_predictions_reports_leaderboard_figure_map_and_table(demo_run):
     out, summary = demo_run
     assert json.loads((out / "data/v1/6/test-id/manifest.json").read_text())["size"] == 6
-    for model in ("naive", "aligned-subtraction", "diff-unet-small", "flownet-s-small-diff", "raft-small-diff"):
+    for model in ("naive", "aligned-subtraction", "diff-unet-small-outcome", "flownet-s-small-diff",
+                  "raft-small-diff"):
         assert (out / "predictions" / model / "test-id.jsonl").read_text().count("\n") == 6
         report = json.loads((out / "reports" / model / "test-id.json").read_text())
         assert report["dataset"]["split"] == "test-id" and report["predictions"]["swapped"]
@@ -43,12 +44,12 @@ def test_demo_writes_splits_predictions_reports_leaderboard_figure_map_and_table
     assert (out / "leaderboard/index.html").read_text().startswith("<!DOCTYPE html>")
     assert (out / "figures/test-id--raft-small-diff.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     maps = sorted(p.parent.name for p in (out / "map").glob("*/*/map.png"))
-    assert maps == ["aligned-subtraction", "diff-unet-small", "flownet-s-small-diff", "naive", "oracle",
+    assert maps == ["aligned-subtraction", "diff-unet-small-outcome", "flownet-s-small-diff", "naive", "oracle",
                     "raft-small-diff"]
     assert (out / "results.md").read_text() == summary["table"]
     assert summary["release"] == {"test-id": "not pinned"}  # a 6-tuple split: the release pins mini and full
-    assert set(summary["map"]) == {"oracle", "naive", "aligned-subtraction", "diff-unet-small", "flownet-s-small-diff",
-                                   "raft-small-diff"}
+    assert set(summary["map"]) == {"oracle", "naive", "aligned-subtraction", "diff-unet-small-outcome",
+                                   "flownet-s-small-diff", "raft-small-diff"}
 
 
 def test_demo_rerun_reuses_every_verified_step_and_submits_nothing_new(demo_run):

@@ -13,7 +13,7 @@ from scod_bench.models.tta import VIEW_SETS, TestTimeViews
 
 CKPTS = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints"
 CKPT = CKPTS / "diff-unet-small-outcome-mix.pt"
-FLOWNET = CKPTS / "flownet-s-small-diff-nudge-small.pt"
+FLOWNET = CKPTS / "flownet-s-small-diff-mix.pt"
 """diff-unet is order-symmetric by its design; FlowNet-S is neither order-symmetric nor mirror-equivariant."""
 
 

@@ -62,13 +62,12 @@ BASELINES = (
     Baseline("aligned-subtraction", "aligned-subtraction.pt", "aligned subtraction (demo)",
              "phase-correlation alignment + residual difference + hysteresis + connected components (OpenCV); "
              "thresholds fitted on v1 mini val (baselines/checkpoints)", ()),
-    Baseline("diff-unet-small", "diff-unet-small.pt", "diff-unet small (demo)",
-             "difference-aware U-Net, width 16, shipped CPU checkpoint (baselines/checkpoints; baselines/README.md)",
-             ("train",)),
-    Baseline("flownet-s-small-diff", "flownet-s-small-diff-nudge-small.pt", "FlowNet-S-mask small + |Δ| input (demo)",
-             "width 0.25, input also |obs1-obs2|; the best shipped FlowNet-S CPU checkpoint, trained on "
-             "train-dr-blocked, then train-dr-nudge and train-dr-nudge-small (baselines/checkpoints; recipe in "
-             "baselines/README.md)", ("train-dr-blocked", "train-dr-nudge", "train-dr-nudge-small")),
+    Baseline("diff-unet-small-outcome", "diff-unet-small-outcome-mix.pt", "diff-unet small + outcome (demo)",
+             "difference-aware U-Net, width 16, plus an order-invariant outcome head; trained from scratch on "
+             "train-mix (baselines/configs/diff-unet-small-outcome-mix.json)", ("train-mix",)),
+    Baseline("flownet-s-small-diff", "flownet-s-small-diff-mix.pt", "FlowNet-S-mask small + |Δ| input (demo)",
+             "width 0.25, input also |obs1-obs2|; trained from scratch on train-mix "
+             "(baselines/configs/flownet-s-small-diff-mix.json)", ("train-mix",)),
     Baseline("raft-small-diff", "raft-small-diff-nudge-small.pt", "RAFT-mask small + |Δ| context (demo)",
              "RAFT-small widths, context also |obs1-obs2|; the best shipped RAFT CPU checkpoint, trained on "
              "train-dr, then train-dr-drift, train-dr-blocked, train-dr-nudge and train-dr-nudge-small "
