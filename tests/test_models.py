@@ -236,6 +236,23 @@ def test_resume_accepts_a_run_whose_config_holds_tuples(tmp_path, generated_spli
     assert (tmp_path / "run" / "model.pt").exists()
 
 
+def test_cpu_bf16_trains_the_step_in_bfloat16_and_keeps_float32_weights(tmp_path, generated_split):
+    from scod_bench.models.checkpoint import autocast_for
+
+    with autocast_for("cpu", cpu_bf16=True):
+        assert torch.mm(torch.ones(2, 2), torch.ones(2, 2)).dtype == torch.bfloat16
+    with autocast_for("cpu"):
+        assert torch.mm(torch.ones(2, 2), torch.ones(2, 2)).dtype == torch.float32
+    weights = {}
+    for flag in (False, True):
+        over = {"steps": 2, "batch_size": 2, "cpu_bf16": flag}
+        train(TrainRequest("diff-unet-small", generated_split, tmp_path / str(flag), train_overrides=over),
+              progress=False)
+        weights[flag] = torch.load(tmp_path / str(flag) / "model.pt", weights_only=True)["state_dict"]
+    assert all(v.dtype == torch.float32 for v in weights[True].values() if v.is_floating_point())
+    assert any(not torch.equal(weights[False][k], weights[True][k]) for k in weights[False])  # same seed, other math
+
+
 @pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "baselines" / "configs").glob("*.json")),
                          ids=lambda p: p.stem)
 def test_shipped_baseline_configs_are_valid(path):

@@ -95,12 +95,15 @@ def flush_denormals(enabled: bool):
         torch.set_flush_denormal(False)
 
 
-def autocast_for(device, bf16: bool = True):
-    """bfloat16 autocast on a CUDA device when ``bf16``; a no-op context on the CPU (float32 there)."""
+def autocast_for(device, bf16: bool = True, cpu_bf16: bool = False):
+    """bfloat16 autocast on a CUDA device when ``bf16``, on the CPU when ``cpu_bf16``; else a no-op context
+    (float32)."""
     import contextlib
 
     import torch
 
     if bf16 and str(device).startswith("cuda"):
         return torch.autocast("cuda", dtype=torch.bfloat16)
+    if cpu_bf16 and str(device) == "cpu":
+        return torch.autocast("cpu", dtype=torch.bfloat16)
     return contextlib.nullcontext()

@@ -64,6 +64,9 @@ class TrainConfig:
     val_batch_size: int = 16
     bf16: bool = True
     """bfloat16 autocast on CUDA (ignored on the CPU)."""
+    cpu_bf16: bool = False
+    """bfloat16 autocast of the training step on the CPU too (oneDNN uses AMX / AVX-512 BF16 where the CPU
+    has them: `python bench/bench_models.py --bf16` measures the gain); validation stays float32."""
     # --- generalizing recipe (all off in the paper-faithful recipes; see scod_bench/models/augment.py) ---
     photometric: float = 0.0
     """Photometric augmentation strength in [0, 1] (brightness, contrast, saturation, hue, gamma, noise)."""
@@ -325,7 +328,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
     val: dict[str, Any] | None = None
     for step in range(start, tcfg.steps):
         obs1, obs2, masks = (x.to(req.device) for x in augment(*batches(step), seed=tcfg.seed, step=step))
-        with autocast_for(req.device, tcfg.bf16):
+        with autocast_for(req.device, tcfg.bf16, tcfg.cpu_bf16):
             outputs = model(obs1, obs2)
             loss = model.loss(outputs, masks)
             if tcfg.dice_weight:
