@@ -87,6 +87,16 @@ def test_committed_main_table_has_one_row_per_baseline_family_and_no_ablation():
             assert f"[{e['method']['short_name']}]".replace("|", "\\|") not in main_md
 
 
+def test_every_checkpoint_a_committed_entry_names_is_shipped_or_says_how_to_get_it_back():
+    doc = load(REPO / "leaderboard" / "leaderboard.json")
+    for e in doc["entries"]:
+        for name in set(re.findall(r"baselines/checkpoints/([\w.-]+\.pt)", e["notes"] or "")):
+            if not (REPO / "baselines" / "checkpoints" / name).is_file():
+                assert e["ablation"] and re.search(rf"sha256 [0-9a-f]{{64}}\), retired .*git show [0-9a-f]{{7,}}:"
+                                                   rf"baselines/checkpoints/{re.escape(name)}", e["notes"]), (
+                    e["method"]["name"], name)
+
+
 def test_committed_entries_state_track_training_data_and_release():
     from scod_bench.data.release import entry_revision, load_release, official_train
 
