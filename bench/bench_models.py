@@ -16,7 +16,6 @@ AVX-512 BF16 where the CPU has them), timed in the same run as the float32 one.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 import time
 from pathlib import Path
@@ -28,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scod_bench.models import build_model, list_models  # noqa: E402
 from scod_bench.models.base import final_logits  # noqa: E402
+from scod_bench.models.checkpoint import autocast_for  # noqa: E402
 
 
 class Reference(nn.Module):
@@ -59,7 +59,7 @@ def _train_rate(model: nn.Module, a, b, masks, repeats: int, bf16: bool) -> floa
     opt = torch.optim.Adam(model.parameters(), 1e-4)
 
     def step():
-        with torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext():
+        with autocast_for("cpu", cpu_bf16=bf16):  # the context training uses (TrainConfig.cpu_bf16)
             loss = model.loss(model(a, b), masks)
         opt.zero_grad()
         loss.backward()
