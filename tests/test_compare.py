@@ -79,6 +79,18 @@ def test_the_movable_iou_comparison_alone_is_the_full_reports_one(files, gt):
                                             if k in alone}
 
 
+def test_scores_of_other_tuples_are_refused_by_both_paired_comparisons(files, gt):
+    import dataclasses
+
+    cfg = CompareConfig(BootstrapConfig(resamples=50))
+    truth, empty = (tuple_scores(gt, score_predictions(f, gt, cfg.eval)[0], moved_sizes(gt)) for f in files)
+    other = dataclasses.replace(empty, ids=empty.ids[1:] + empty.ids[:1])
+    with pytest.raises(EvaluationError, match="empty was scored on other tuples than truth"):
+        compare_scores(["truth", "empty"], [("", "", truth), ("", "", other)], {}, cfg)
+    with pytest.raises(EvaluationError, match="scored on other tuples"):
+        paired_movable_iou(truth, other, cfg)
+
+
 def test_holm_adjusts_step_down_and_keeps_the_order():
     assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
     assert holm([0.5]) == [0.5]

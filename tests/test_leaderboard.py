@@ -2,6 +2,7 @@
 rendering (main table, ablations page)."""
 
 import copy
+import dataclasses
 import json
 import re
 import subprocess
@@ -15,6 +16,7 @@ from scod_bench.evaluation.leaderboard import (
     MIGRATED_TRAINING_DATA,
     LeaderboardError,
     Method,
+    Retirement,
     Submission,
     entry_roles,
     load,
@@ -23,6 +25,7 @@ from scod_bench.evaluation.leaderboard import (
     render,
     render_html,
     render_markdown,
+    retire,
     submit,
     validate,
 )
@@ -438,3 +441,48 @@ def test_a_schema_1_document_is_migrated_on_load(preds, generated_split, tmp_pat
                                                                             False)
     assert e["method"]["short_name"] == "m" * 39 + "…" and "trained_on_official_train" not in e
     assert load(lb)["schema_version"] == 2
+
+
+def test_retire_flags_renames_and_notes_a_method_once(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
+    submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
+    ret = Retirement("baselines/checkpoints/o.pt", "ab" * 32, "1234abc", ("oracle",), "oracle · old", "2026-12-18")
+    [changed] = retire(ret, lb)
+    assert changed["ablation"] and changed["method"]["short_name"] == "oracle · old"
+    assert changed["notes"].endswith("Checkpoint baselines/checkpoints/o.pt (sha256 " + "ab" * 32 + "), retired from "
+                                     "the tree on 2026-12-18: git show 1234abc:baselines/checkpoints/o.pt > o.pt")
+    assert retire(dataclasses.replace(ret, short_names=("oracle · old",), rename=None), lb) == []  # noted once
+    doc = load(lb)
+    assert [r["name"] for r in main_table(doc, "mini")] == ["empty masks"]
+    with pytest.raises(LeaderboardError, match="no entry has the short name 'oracle'"):
+        retire(ret, lb)
+    with pytest.raises(LeaderboardError, match="already used by 'empty masks'"):
+        retire(dataclasses.replace(ret, short_names=("oracle · old",), rename="empty masks"), lb)
+    assert load(lb) == doc
+
+
+def test_cli_retire_reads_the_checkpoint_from_the_commit_and_refuses_a_changed_file(preds, generated_split, tmp_path):
+    import hashlib
+
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
+    ck = tmp_path / "baselines" / "checkpoints" / "o.pt"
+    ck.parent.mkdir(parents=True)
+    ck.write_bytes(b"weights")
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@example.org"]
+    for cmd in (["init", "-q"], ["add", "baselines"], ["commit", "-qm", "checkpoint"]):
+        subprocess.run(git + cmd, cwd=tmp_path, check=True)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=tmp_path, capture_output=True, text=True,
+                            check=True).stdout.strip()
+    run = [sys.executable, "-m", "scod_bench.cli", "retire", "baselines/checkpoints/o.pt", "--commit", commit,
+           "--short-name", "oracle", "--leaderboard", str(lb)]
+    ck.write_bytes(b"other weights")
+    r = subprocess.run(run, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "differs from" in r.stderr
+    assert not load(lb)["entries"][-1]["ablation"]
+    ck.unlink()
+    r = subprocess.run(run, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    [entry] = [e for e in load(lb)["entries"] if e["kind"] == "evaluated"]
+    assert entry["ablation"] and f"(sha256 {hashlib.sha256(b'weights').hexdigest()})" in entry["notes"]

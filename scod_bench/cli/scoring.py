@@ -1,4 +1,5 @@
-"""``scod-bench evaluate``, ``submit`` and ``leaderboard``: score predictions and keep the leaderboard."""
+"""``scod-bench evaluate``, ``compare``, ``submit``, ``retire`` and ``leaderboard``: score predictions and keep the
+leaderboard."""
 
 from __future__ import annotations
 
@@ -93,6 +94,37 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def _committed_sha256(commit: str, path: str) -> str:
+    """sha256 of ``path`` as ``commit`` holds it (``git show``, run in the current directory)."""
+    import hashlib
+    import subprocess
+
+    try:
+        r = subprocess.run(["git", "show", f"{commit}:{path}"], capture_output=True, timeout=300)
+    except FileNotFoundError:
+        raise ScodError("retire reads the checkpoint from git: install git and run it in the repository root")
+    if r.returncode != 0:
+        raise ScodError(f"git show {commit}:{path} failed ({r.stderr.decode(errors='replace').strip() or 'no output'}); "
+                        "give a commit that holds the checkpoint, run from the repository root")
+    return hashlib.sha256(r.stdout).hexdigest()
+
+
+def cmd_retire(args) -> int:
+    from scod_bench.data.manifest import sha256_of
+    from scod_bench.evaluation.leaderboard import Retirement, retire
+
+    path = Path(args.checkpoint).as_posix()
+    sha = _committed_sha256(args.commit, path)
+    if Path(path).is_file() and sha256_of(Path(path)) != sha:
+        raise ScodError(f"{path} in the work tree differs from {args.commit}:{path}; give the commit that holds "
+                        "this file")
+    changed = retire(Retirement(path, sha, args.commit, tuple(args.short_name), args.rename), args.leaderboard)
+    print(f"{len(changed)} entries of {', '.join(map(repr, args.short_name))} flagged as ablations"
+          f"{f', renamed {args.rename!r}' if args.rename else ''}, noting {path} (sha256 {sha[:12]}...) at "
+          f"{args.commit}; now git rm {path}")
+    return 0
+
+
 def _add_leaderboard_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--leaderboard", type=Path, default=Path("leaderboard/leaderboard.json"),
                    help="leaderboard JSON (default: leaderboard/leaderboard.json)")
@@ -160,6 +192,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="a variant or training stage of a method: listed with the ablations, not in the main table")
     _add_leaderboard_arg(sm)
     sm.set_defaults(func=cmd_submit)
+
+    rt = sub.add_parser("retire", help="flag the entries of a checkpoint leaving the tree as ablations and say "
+                                       "how to get it back",
+                        description="Before git rm of a checkpoint: flag every entry of the given short names as an "
+                                    "ablation (optionally renaming them, to free the short name for a successor) and "
+                                    "append to their notes the checkpoint's sha256 and the git show command that "
+                                    "restores it from COMMIT. Run from the repository root; reads the file with git.")
+    rt.add_argument("checkpoint", help="repo-relative path of the checkpoint, e.g. baselines/checkpoints/x.pt")
+    rt.add_argument("--commit", required=True, help="a commit that holds the checkpoint (it stays reachable on main)")
+    rt.add_argument("--short-name", action="append", required=True,
+                    help="short name of the entries scored with it (repeat for several)")
+    rt.add_argument("--rename", default=None, help="new short name for those entries (with one --short-name)")
+    _add_leaderboard_arg(rt)
+    rt.set_defaults(func=cmd_retire)
 
     lb = sub.add_parser("leaderboard", help="render the leaderboard as Markdown, HTML or JSON",
                         description="Render leaderboard.json: a main table (one row per method on the full test "

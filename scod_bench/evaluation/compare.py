@@ -113,12 +113,18 @@ def _metric_deltas(boot, truth, a: Method, b: Method, subset: np.ndarray) -> dic
     return out
 
 
+def _check_same_tuples(a: TupleScores, b: TupleScores, name_b: str, name_a: str) -> None:
+    """Raise unless ``b`` was scored on ``a``'s tuples (same ids in the same order, same true outcomes)."""
+    if a.ids != b.ids or not np.array_equal(a.truth, b.truth):
+        raise EvaluationError(f"{name_b} was scored on other tuples than {name_a}; a paired comparison needs the "
+                              "same split")
+
+
 def paired_movable_iou(a: TupleScores, b: TupleScores, cfg: CompareConfig = CompareConfig()) -> dict[str, Any] | None:
     """Δ movable IoU of ``b`` over ``a`` (scored on the same tuples) with its paired-bootstrap CI and two-sided
     p-value, exactly as ``compare_scores`` reports it, without the other metrics and breakdowns; None if the
     split has no moved tuple."""
-    if a.ids != b.ids or not np.array_equal(a.truth, b.truth):
-        raise EvaluationError("the two methods were scored on other tuples; a paired comparison needs the same split")
+    _check_same_tuples(a, b, "the second method", "the first")
     return _paired(StratifiedBootstrap(a.truth, cfg.bootstrap), a.pair_iou, b.pair_iou, a.truth == MOVED)
 
 
@@ -154,8 +160,7 @@ def compare_scores(names: list[str], scored: list[tuple[str, str, TupleScores]],
     names = _check_names(names, len(scored))
     first = scored[0][2]
     for name, (_, _, sc) in zip(names[1:], scored[1:]):
-        if sc.ids != first.ids or not np.array_equal(sc.truth, first.truth):
-            raise EvaluationError(f"{name} was scored on other tuples than {names[0]}; compare needs the same split")
+        _check_same_tuples(first, sc, name, names[0])
     methods = [Method(n, src, sha, sc.pred.copy(), sc.pair_iou.copy()) for n, (src, sha, sc) in zip(names, scored)]
     truth, sizes = first.truth, first.moved_size
     boot = StratifiedBootstrap(truth, cfg.bootstrap)

@@ -8,6 +8,7 @@ the release revision of the scored split, and rewrites the file atomically under
 
 from __future__ import annotations
 
+import copy
 import datetime as _dt
 import html
 import json
@@ -300,6 +301,76 @@ def backfill_scores(predictions: Path, data: Path, path: str | Path = DEFAULT_PA
     except Timeout:
         raise LeaderboardError(f"could not lock {p}.lock within {lock_timeout_s:.0f} s; is another submit stuck?")
     return same
+
+
+RETIRED_NOTE = ("Checkpoint {path} (sha256 {sha256}), retired from the tree on {date}: "
+                "git show {commit}:{path} > {file}")
+"""Appended to the notes of an entry whose checkpoint has left the tree: how to get the exact file back."""
+
+
+@dataclass(frozen=True)
+class Retirement:
+    """A checkpoint that leaves the tree: ``path`` (repo-relative, e.g. ``baselines/checkpoints/x.pt``), its
+    ``sha256`` (64 hex) and a ``commit`` (7-40 hex) that still holds it; the entries of the methods named
+    ``short_names`` were scored with it. ``rename``: new short name for them (one short name only)."""
+
+    path: str
+    sha256: str
+    commit: str
+    short_names: tuple[str, ...]
+    rename: str | None = None
+    date: str | None = None
+    """YYYY-MM-DD; default today (UTC)."""
+
+
+def retire(ret: Retirement, path: str | Path = DEFAULT_PATH, lock_timeout_s: float = 120.0) -> list[dict[str, Any]]:
+    """Flag every evaluated entry of ``ret.short_names`` as an ablation, rename it if asked, and append
+    ``RETIRED_NOTE`` to its notes (once: entries already noted for this file are left as they are), under
+    the leaderboard's lock. Returns the entries changed. Refuses unknown short names and a rename onto a
+    short name another method uses."""
+    from filelock import FileLock, Timeout
+
+    if not re.fullmatch(r"[0-9a-f]{64}", ret.sha256):
+        raise LeaderboardError(f"sha256 must be 64 lowercase hex digits, got {ret.sha256!r}")
+    if not re.fullmatch(r"[0-9a-f]{7,40}", ret.commit):
+        raise LeaderboardError(f"--commit must be a commit hash (7-40 hex digits), got {ret.commit!r}")
+    if ret.rename is not None and len(ret.short_names) != 1:
+        raise LeaderboardError("--rename needs exactly one --short-name: the entries it renames")
+    note = RETIRED_NOTE.format(path=ret.path, sha256=ret.sha256, date=ret.date or _now()[:10], commit=ret.commit,
+                               file=Path(ret.path).name)
+    p = Path(path)
+    try:
+        with FileLock(str(p) + ".lock", timeout=lock_timeout_s):
+            doc = load(p)
+            evaluated = [e for e in doc["entries"] if e["kind"] == "evaluated"]
+            for short in ret.short_names:
+                if not any(e["method"]["short_name"] == short for e in evaluated):
+                    known = ", ".join(sorted({repr(e["method"]["short_name"]) for e in evaluated}))
+                    raise LeaderboardError(f"no entry has the short name {short!r} in {p}; short names there: {known}")
+            mine = [e for e in evaluated if e["method"]["short_name"] in ret.short_names]
+            if ret.rename is not None:
+                names = {e["method"]["name"] for e in mine}
+                taken = [e for e in doc["entries"] if e["method"].get("short_name") == ret.rename
+                         and e["method"]["name"] not in names]
+                if taken:
+                    raise LeaderboardError(f"short name {ret.rename!r} is already used by "
+                                           f"{taken[0]['method']['name']!r} on {p}; choose another --rename")
+            changed = []
+            for e in mine:
+                before = copy.deepcopy(e)
+                e["ablation"] = True
+                if ret.rename is not None:
+                    e["method"]["short_name"] = ret.rename
+                if f"git show {ret.commit}:{ret.path} " not in (e["notes"] or ""):
+                    head = (e["notes"] or "").rstrip()
+                    e["notes"] = f"{head}{'' if not head or head.endswith('.') else '.'} {note}".strip()
+                if e != before:
+                    changed.append(e)
+            validate(doc)
+            write_atomic(p, json.dumps(doc, indent=1) + "\n", fsync=True)
+    except Timeout:
+        raise LeaderboardError(f"could not lock {p}.lock within {lock_timeout_s:.0f} s; is another submit stuck?")
+    return changed
 
 
 def scores_file_name(entry: dict[str, Any]) -> str:
