@@ -68,11 +68,9 @@ BASELINES = (
     Baseline("flownet-s-small-diff", "flownet-s-small-diff-mix.pt", "FlowNet-S-mask small + |Δ| input (demo)",
              "width 0.25, input also |obs1-obs2|; trained from scratch on train-mix "
              "(baselines/configs/flownet-s-small-diff-mix.json)", ("train-mix",)),
-    Baseline("raft-small-diff", "raft-small-diff-nudge-small.pt", "RAFT-mask small + |Δ| context (demo)",
-             "RAFT-small widths, context also |obs1-obs2|; the best shipped RAFT CPU checkpoint, trained on "
-             "train-dr, then train-dr-drift, train-dr-blocked, train-dr-nudge and train-dr-nudge-small "
-             "(baselines/checkpoints; recipe in baselines/README.md)",
-             ("train-dr", "train-dr-drift", "train-dr-blocked", "train-dr-nudge", "train-dr-nudge-small")),
+    Baseline("raft-small-diff", "raft-small-diff-mix.pt", "RAFT-mask small + |Δ| context (demo)",
+             "RAFT-small widths, context also |obs1-obs2|; trained from scratch on train-mix "
+             "(baselines/configs/raft-small-diff-mix.json)", ("train-mix",)),
 )
 
 
