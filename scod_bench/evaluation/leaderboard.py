@@ -3,7 +3,8 @@
 ``submit`` runs the evaluator itself (numbers in a submission are never trusted),
 refuses a dataset/version mismatch and an exact duplicate, records the entry's track, training data and
 the release revision of the scored split, and rewrites the file atomically under a lock file
-(``<path>.lock``), so concurrent submits all land.
+(``<path>.lock``), so concurrent submits all land. ``retire`` flags the entries of a checkpoint that leaves
+the tree as ablations and records in their notes its sha256 and the commit that restores it.
 """
 
 from __future__ import annotations
