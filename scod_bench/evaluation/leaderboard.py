@@ -9,7 +9,6 @@ the tree as ablations and records in their notes its sha256 and the commit that 
 
 from __future__ import annotations
 
-import copy
 import datetime as _dt
 import html
 import json
@@ -358,17 +357,18 @@ def retire(ret: Retirement, path: str | Path = DEFAULT_PATH, lock_timeout_s: flo
                                            f"{taken[0]['method']['name']!r} on {p}; choose another --rename")
             changed = []
             for e in mine:
-                before = copy.deepcopy(e)
+                before = (e["ablation"], e["method"]["short_name"], e["notes"])
                 e["ablation"] = True
                 if ret.rename is not None:
                     e["method"]["short_name"] = ret.rename
                 if f"git show {ret.commit}:{ret.path} " not in (e["notes"] or ""):
                     head = (e["notes"] or "").rstrip()
                     e["notes"] = f"{head}{'' if not head or head.endswith('.') else '.'} {note}".strip()
-                if e != before:
+                if (e["ablation"], e["method"]["short_name"], e["notes"]) != before:
                     changed.append(e)
-            validate(doc)
-            write_atomic(p, json.dumps(doc, indent=1) + "\n", fsync=True)
+            if changed:
+                validate(doc)
+                write_atomic(p, json.dumps(doc, indent=1) + "\n", fsync=True)
     except Timeout:
         raise LeaderboardError(f"could not lock {p}.lock within {lock_timeout_s:.0f} s; is another submit stuck?")
     return changed
