@@ -119,6 +119,47 @@ def test_an_unpinned_split_is_one_clear_error(release, copy):
     assert r.stderr.strip().splitlines()[-1].endswith("pins no full test-id split (pinned: test-id/mini)")
 
 
+@pytest.fixture(scope="module")
+def prefix_split(tmp_path_factory) -> Path:
+    """``generate --size 3`` of test-id in shards of 2: the release's first shard and a shorter second one."""
+    from scod_bench.generation.generate import GenerateRequest, generate_split
+    from scod_bench.generation.splits import load_spec
+
+    out = tmp_path_factory.mktemp("prefix") / "test-id"
+    generate_split(GenerateRequest(load_spec("test-id"), "custom", 3, out, shard_size=2), progress=False)
+    return out
+
+
+def test_a_smaller_generated_size_is_checked_against_the_first_rows_of_a_pinned_size(release, prefix_split):
+    r = cli("verify", str(prefix_split), "--release", str(release))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.startswith("matches v1 release: the first 3 tuples of v1 mini test-id, every row identical "
+                               "(1 of 2 shard(s) byte-identical, 1 cut unlike the release's shards)")
+
+
+def test_a_changed_label_in_a_prefix_split_is_not_the_release(release, prefix_split, tmp_path):
+    copy = tmp_path / "prefix"
+    shutil.copytree(prefix_split, copy)
+
+    def flip(m):
+        m[0, 0] = ~m[0, 0]
+        return m
+
+    _rewrite(copy / SHARD, 0, "mask1", flip)
+    report = verify_split(copy, release)
+    assert report.exit_code == 1 and report.rows_differing("labels") == ["v1/test-id/000002"]
+    assert report.lines()[0] == "NOT the v1 release: the first 3 tuples of v1 mini test-id holds other tuples or labels"
+
+
+def test_a_generated_size_larger_than_every_pin_is_one_clear_error(release, copy):
+    m = json.loads((copy / "manifest.json").read_text())
+    m["files"][1]["num_rows"] = 3
+    (copy / "manifest.json").write_text(json.dumps(dict(m, size_name="custom", size=5)))
+    r = cli("verify", str(copy), "--release", str(release))
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1].endswith("pins no test-id split of 5 or more tuples (pinned: mini (4))")
+
+
 def test_the_shipped_release_pins_every_mini_split():
     rel = load_release("v1")
     minis = sorted(s for s, sizes in rel["splits"].items() if "mini" in sizes)

@@ -162,7 +162,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "their rows compared: ids, labels, masks and the experiment (must never "
                                     "differ; exit 1), pixels and pixel-count diagnostics (a different renderer; "
                                     "exit 3), or container bytes only (exit 3); the software and renderer "
-                                    "recorded on each side are listed.")
+                                    "recorded on each side are listed. A split of another size (generate --size N) "
+                                    "is compared with the first N rows of the smallest pinned size that holds "
+                                    "them (tuple i does not depend on the size).")
     vf.add_argument("split_dir", type=Path, help="a complete split directory (manifest.json, data/)")
     vf.add_argument("--release", type=Path, default=None,
                     help="release pin to compare with (default: the version's splits/<version>/release.json)")

@@ -219,6 +219,38 @@ def release_entry(release: dict[str, Any], split: str, size_name: str) -> dict[s
             from None
 
 
+def prefix_entry(release: dict[str, Any], split: str, files: list[dict[str, Any]]) -> tuple[str, dict[str, Any]]:
+    """(size name, entry) of the pinned split whose first rows a ``--size N`` split with manifest ``files``
+    (``path``, ``num_rows``, in order) should hold: tuple *i* does not depend on the size, so its shards
+    are the pinned rows taken in order. The smallest pinned size with at least N rows is used. A shard
+    whose rows are exactly one pinned shard's keeps that shard's bytes and sha256; the others (a last,
+    shorter shard, or another ``--shard-size``) get ``sha256`` None and are compared row by row.
+
+    A ScodError if no pinned size of ``split`` is that large."""
+    n = sum(int(f["num_rows"]) for f in files)
+    sizes = sorted((int(e["size"]), name) for name, e in release.get("splits", {}).get(split, {}).items()
+                   if int(e["size"]) >= n)
+    if not sizes:
+        pinned = ", ".join(f"{name} ({int(e['size']):,})" for name, e in release.get("splits", {}).get(split, {}).items())
+        raise ScodError(f"the {release['version']} release pins no {split} split of {n:,} or more tuples "
+                        f"(pinned: {pinned or 'none'})")
+    size_name = sizes[0][1]
+    pinned = release["splits"][split][size_name]
+    starts, rows, at = {}, [], 0
+    for f in pinned["files"]:
+        starts[(at, len(f["rows"]))] = f
+        rows.extend(f["rows"])
+        at += len(f["rows"])
+    out, at = [], 0
+    for f in files:
+        k = int(f["num_rows"])
+        same = starts.get((at, k))
+        out.append({"path": f["path"], "num_rows": k, "rows": rows[at:at + k],
+                    "bytes": same["bytes"] if same else None, "sha256": same["sha256"] if same else None})
+        at += k
+    return size_name, dict(pinned, size=n, files=out)
+
+
 def pin_splits(split_dirs: list[Path], path: Path | None = None) -> Path:
     """Add (or replace) the entries of ``split_dirs`` in the release pin; written atomically."""
     pins = [pin_split(d) for d in split_dirs]

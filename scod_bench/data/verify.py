@@ -20,8 +20,8 @@ import numpy as np
 from scod_bench.core.errors import ScodError
 
 from .manifest import safe_member, sha256_of
-from .release import (DIGEST_GROUPS, MUST_MATCH, entry_revision, load_release, release_entry, shard_digests,
-                      shard_software, shard_softwares, unpack_rows)
+from .release import (DIGEST_GROUPS, MUST_MATCH, entry_revision, load_release, prefix_entry, release_entry,
+                      shard_digests, shard_software, shard_softwares, unpack_rows)
 
 PROVENANCE = ("machine",)
 """Keys of a row's ``software`` record that say where it was made, not how: they may differ from the
@@ -35,7 +35,8 @@ or other container bytes."""
 
 @dataclass
 class ShardCheck:
-    """One pinned shard compared: ``status`` identical | differs | missing | unreadable."""
+    """One pinned shard compared: ``status`` identical | same rows (a prefix split's shard cut unlike the
+    release's, every row the release's) | differs | missing | unreadable."""
 
     path: str
     status: str
@@ -61,6 +62,7 @@ class VerifyReport:
     revision: int = 1  # the release revision of the pinned entry
     generators: tuple[str | None, str | None] = (None, None)  # generator version: pinned entry, this split
     pixel_diff: dict[str, Any] | None = None  # with a reference: rows, differing pixels, max and mean |diff|
+    prefix_of: tuple[str, int] | None = None  # a --size N split: (pinned size name, N), its first N rows
 
     @property
     def exit_code(self) -> int:
@@ -73,9 +75,15 @@ class VerifyReport:
         """A readable report: the verdict first, then what differs and the software on each side."""
         n = len(self.shards)
         name = f"{self.version} {self.size_name} {self.split}"
+        if self.prefix_of is not None:
+            name = f"the first {self.prefix_of[1]:,} tuples of {self.version} {self.prefix_of[0]} {self.split}"
         same = sum(s.status == "identical" for s in self.shards)
+        cut = sum(s.status == "same rows" for s in self.shards)
         if self.verdict == "match" and same == n:
             return [f"matches {self.version} release: {name}, {n} shard(s) byte-identical"]
+        if self.verdict == "match" and same + cut == n:
+            return [f"matches {self.version} release: {name}, every row identical ({same} of {n} shard(s) "
+                    f"byte-identical, {cut} cut unlike the release's shards)"]
         if self.verdict == "match":
             return [f"matches {self.version} release: {name}, every row identical ({same} of {n} shard(s) "
                     f"byte-identical; the others differ only in where they were made)",
@@ -125,6 +133,7 @@ class VerifyReport:
 
     def to_json(self) -> dict[str, Any]:
         return {"version": self.version, "split": self.split, "size_name": self.size_name,
+                "prefix_of": list(self.prefix_of) if self.prefix_of else None,
                 "verdict": self.verdict, "exit_code": self.exit_code, "here": self.here, "release": self.release,
                 "pixel_diff": self.pixel_diff,
                 "shards": [vars(s) for s in self.shards]}
@@ -139,10 +148,10 @@ def _machines(shards: list[ShardCheck]) -> str:
     return "; ".join(sorted(seen)) or "unrecorded"
 
 
-def _identity(split_dir: Path) -> tuple[str, str, str]:
+def _identity(split_dir: Path) -> tuple[str, str, str, list[dict[str, Any]]]:
     try:
         m = json.loads((split_dir / "manifest.json").read_text())
-        return m["version"], m["split"], m["size_name"]
+        return m["version"], m["split"], m["size_name"], m["files"]
     except (OSError, json.JSONDecodeError, KeyError) as e:
         raise ScodError(f"{split_dir}: no readable manifest.json ({e}); give a complete split directory "
                         "(scod-bench generate or download writes one)") from None
@@ -174,6 +183,8 @@ def _check_shard(split_dir: Path, pinned: dict[str, Any]) -> ShardCheck:
         if ids:
             check.differing[group] = ids
     check.changes = _row_changes(here, want)
+    if pinned["sha256"] is None and not check.differing:
+        check.status, check.software = "same rows", []
     return check
 
 
@@ -204,7 +215,7 @@ def _verdict(shards: list[ShardCheck], release: dict[str, Any]) -> str:
         return "labels"
     if any("pixels" in s.differing for s in shards):
         return "pixels"
-    others = [s for s in shards if s.status != "identical"]
+    others = [s for s in shards if s.status not in ("identical", "same rows")]
     # Every row's content is the release's; only made elsewhere (another CPU) is still the release.
     # (Other container bytes with the release's own software record stay "content".)
     same = all(s.software and all(_without(r, PROVENANCE) == _without(release, PROVENANCE) for r in s.software)
@@ -249,9 +260,15 @@ def _pixel_diff(split_dir: Path, reference: Path, shards: list[ShardCheck]) -> d
 def verify_split(split_dir: Path, release_file: Path | None = None, reference: Path | None = None) -> VerifyReport:
     """Compare ``split_dir`` (a complete split directory) with its pinned release entry."""
     split_dir = Path(split_dir)
-    version, split, size_name = _identity(split_dir)
+    version, split, size_name, files = _identity(split_dir)
     base = version.split("+")[0]
-    entry = release_entry(load_release(base, release_file), split, size_name)
+    rel = load_release(base, release_file)
+    prefix_of = None
+    if size_name in rel.get("splits", {}).get(split, {}) or size_name != "custom":
+        entry = release_entry(rel, split, size_name)
+    else:  # generate --size N: the first N rows of a pinned size
+        pinned_size, entry = prefix_entry(rel, split, files)
+        prefix_of = (pinned_size, entry["size"])
     shards = [_check_shard(split_dir, f) for f in entry["files"]]
     first = next((safe_member(split_dir, f["path"]) for f in entry["files"]
                   if safe_member(split_dir, f["path"]).is_file()), None)
@@ -262,7 +279,7 @@ def verify_split(split_dir: Path, release_file: Path | None = None, reference: P
     except (OSError, json.JSONDecodeError):
         here_gen = None
     report = VerifyReport(version, split, size_name, _verdict(shards, release), shards, here, release,
-                          entry_revision(entry), (entry.get("generator_version"), here_gen))
+                          entry_revision(entry), (entry.get("generator_version"), here_gen), prefix_of=prefix_of)
     if reference is not None and report.verdict == "pixels":
         report.pixel_diff = _pixel_diff(split_dir, Path(reference), shards)
     return report
