@@ -172,6 +172,19 @@ def test_the_shipped_release_pins_every_mini_split():
             assert all(len(f["rows"]) == f["num_rows"] for f in entry["files"])
 
 
+def test_the_shipped_release_pins_the_full_train_mix_of_the_current_generator():
+    from scod_bench.generation.splits import load_spec
+
+    rel = load_release("v1")
+    assert "train-mix" in rel["official_train"]
+    entry = rel["splits"]["train-mix"]["full"]
+    assert entry["size"] == load_spec("train-mix").sizes["full"] == 40_000
+    assert entry["revision"] == rel["splits"]["train-mix"]["mini"]["revision"] == 2
+    assert entry["generator_version"] == rel["splits"]["train-mix"]["mini"]["generator_version"]
+    mini = [r for f in rel["splits"]["train-mix"]["mini"]["files"] for r in f["rows"]]
+    assert entry["files"][0]["rows"][:len(mini)] == mini  # tuple i does not depend on the size
+
+
 def test_download_source_generate_makes_the_mini_test_id_of_the_release_here(tmp_path):
     """On every CI machine: the mini test-id generated here is the pinned release, byte for byte."""
     out = tmp_path / "test-id"
