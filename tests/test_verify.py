@@ -172,17 +172,26 @@ def test_the_shipped_release_pins_every_mini_split():
             assert all(len(f["rows"]) == f["num_rows"] for f in entry["files"])
 
 
-def test_the_shipped_release_pins_the_full_train_mix_of_the_current_generator():
+def test_the_shipped_release_pins_the_full_official_training_split_and_val():
     from scod_bench.generation.splits import load_spec
 
     rel = load_release("v1")
     assert "train-mix" in rel["official_train"]
-    entry = rel["splits"]["train-mix"]["full"]
-    assert entry["size"] == load_spec("train-mix").sizes["full"] == 40_000
-    assert entry["revision"] == rel["splits"]["train-mix"]["mini"]["revision"] == 2
-    assert entry["generator_version"] == rel["splits"]["train-mix"]["mini"]["generator_version"]
-    mini = [r for f in rel["splits"]["train-mix"]["mini"]["files"] for r in f["rows"]]
-    assert entry["files"][0]["rows"][:len(mini)] == mini  # tuple i does not depend on the size
+    for split in ("train-mix", "val"):
+        entry = rel["splits"][split]["full"]
+        assert entry["size"] == load_spec(split).sizes["full"]
+        assert entry["revision"] == rel["splits"][split]["mini"]["revision"] == 2
+
+
+def test_every_full_pin_begins_with_the_rows_of_its_mini_pin():
+    """Tuple i does not depend on the size: a mini split is the first rows of the full one."""
+    rel = load_release("v1")
+    both = {s: d for s, d in rel["splits"].items() if {"mini", "full"} <= set(d)}
+    assert {"train-mix", "val", "test-id", "test-gen"} <= set(both)
+    for split, sizes in both.items():
+        full, mini = ([r for f in sizes[z]["files"] for r in f["rows"]] for z in ("full", "mini"))
+        assert full[:len(mini)] == mini, split
+        assert sizes["full"]["generator_version"] == sizes["mini"]["generator_version"], split
 
 
 def test_download_source_generate_makes_the_mini_test_id_of_the_release_here(tmp_path):
