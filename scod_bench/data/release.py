@@ -228,10 +228,10 @@ def prefix_entry(release: dict[str, Any], split: str, files: list[dict[str, Any]
 
     A ScodError if no pinned size of ``split`` is that large."""
     n = sum(int(f["num_rows"]) for f in files)
-    sizes = sorted((int(e["size"]), name) for name, e in release.get("splits", {}).get(split, {}).items()
-                   if int(e["size"]) >= n)
+    entries = release.get("splits", {}).get(split, {})
+    sizes = sorted((int(e["size"]), name) for name, e in entries.items() if int(e["size"]) >= n)
     if not sizes:
-        pinned = ", ".join(f"{name} ({int(e['size']):,})" for name, e in release.get("splits", {}).get(split, {}).items())
+        pinned = ", ".join(f"{name} ({int(e['size']):,})" for name, e in entries.items())
         raise ScodError(f"the {release['version']} release pins no {split} split of {n:,} or more tuples "
                         f"(pinned: {pinned or 'none'})")
     size_name = sizes[0][1]
