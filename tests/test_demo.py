@@ -47,7 +47,7 @@ def test_demo_writes_splits_predictions_reports_leaderboard_figure_map_and_table
     assert maps == ["aligned-subtraction", "diff-unet-small-outcome", "flownet-s-small-diff", "naive", "oracle",
                     "raft-small-diff"]
     assert (out / "results.md").read_text() == summary["table"]
-    assert summary["release"] == {"test-id": "not pinned"}  # a 6-tuple split: the release pins mini and full
+    assert summary["release"] == {"test-id": "match"}  # a 6-tuple split: the first 6 rows of the pinned mini
     assert set(summary["map"]) == {"oracle", "naive", "aligned-subtraction", "diff-unet-small-outcome",
                                    "flownet-s-small-diff", "raft-small-diff"}
 

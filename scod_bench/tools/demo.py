@@ -240,7 +240,7 @@ class Demo:
         try:
             report = verify_split(self.split_dir(split))
             verdict, lines = report.verdict, report.lines()
-        except ScodError as e:  # e.g. a size the release does not pin
+        except ScodError as e:  # e.g. more tuples than any pinned size of the split
             verdict, lines = "not pinned", [f"not compared with the release: {e}"]
         self.summary.setdefault("release", {})[split] = verdict
         for line in lines:
