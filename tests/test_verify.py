@@ -49,6 +49,11 @@ def _rewrite(shard: Path, row: int, column: str, change) -> None:
     pq.write_table(pa.Table.from_pylist(rows, schema=t.schema), str(shard))
 
 
+def _flip_corner(mask):
+    mask[0, 0] = ~mask[0, 0]
+    return mask
+
+
 def test_pin_records_every_shard_with_one_digest_line_per_row(release, generated_split):
     entry = load_release("v1", release)["splits"]["test-id"]["mini"]
     manifest = json.loads((generated_split / "manifest.json").read_text())
@@ -77,11 +82,7 @@ def test_one_changed_pixel_is_named_with_its_row_and_measured_against_a_referenc
 
 
 def test_a_changed_mask_pixel_means_not_the_release(release, copy):
-    def flip(m):
-        m[0, 0] = ~m[0, 0]
-        return m
-
-    _rewrite(copy / SHARD, 0, "mask1", flip)
+    _rewrite(copy / SHARD, 0, "mask1", _flip_corner)
     report = verify_split(copy, release)
     assert report.verdict == "labels" and report.exit_code == 1
     assert report.rows_differing("labels") == ["v1/test-id/000002"] and not report.rows_differing("pixels")
@@ -141,11 +142,7 @@ def test_a_changed_label_in_a_prefix_split_is_not_the_release(release, prefix_sp
     copy = tmp_path / "prefix"
     shutil.copytree(prefix_split, copy)
 
-    def flip(m):
-        m[0, 0] = ~m[0, 0]
-        return m
-
-    _rewrite(copy / SHARD, 0, "mask1", flip)
+    _rewrite(copy / SHARD, 0, "mask1", _flip_corner)
     report = verify_split(copy, release)
     assert report.exit_code == 1 and report.rows_differing("labels") == ["v1/test-id/000002"]
     assert report.lines()[0] == "NOT the v1 release: the first 3 tuples of v1 mini test-id holds other tuples or labels"

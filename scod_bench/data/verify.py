@@ -148,10 +148,14 @@ def _machines(shards: list[ShardCheck]) -> str:
     return "; ".join(sorted(seen)) or "unrecorded"
 
 
-def _identity(split_dir: Path) -> tuple[str, str, str, list[dict[str, Any]]]:
+def _manifest(split_dir: Path) -> dict[str, Any]:
+    """The split's ``manifest.json`` (version, split, size_name and files checked present)."""
     try:
         m = json.loads((split_dir / "manifest.json").read_text())
-        return m["version"], m["split"], m["size_name"], m["files"]
+        missing = next((k for k in ("version", "split", "size_name", "files") if k not in m), None)
+        if missing is not None:
+            raise KeyError(missing)
+        return m
     except (OSError, json.JSONDecodeError, KeyError) as e:
         raise ScodError(f"{split_dir}: no readable manifest.json ({e}); give a complete split directory "
                         "(scod-bench generate or download writes one)") from None
@@ -260,26 +264,23 @@ def _pixel_diff(split_dir: Path, reference: Path, shards: list[ShardCheck]) -> d
 def verify_split(split_dir: Path, release_file: Path | None = None, reference: Path | None = None) -> VerifyReport:
     """Compare ``split_dir`` (a complete split directory) with its pinned release entry."""
     split_dir = Path(split_dir)
-    version, split, size_name, files = _identity(split_dir)
-    base = version.split("+")[0]
-    rel = load_release(base, release_file)
+    m = _manifest(split_dir)
+    version, split, size_name = m["version"], m["split"], m["size_name"]
+    rel = load_release(version.split("+")[0], release_file)
     prefix_of = None
-    if size_name in rel.get("splits", {}).get(split, {}) or size_name != "custom":
-        entry = release_entry(rel, split, size_name)
-    else:  # generate --size N: the first N rows of a pinned size
-        pinned_size, entry = prefix_entry(rel, split, files)
+    if size_name == "custom" and size_name not in rel.get("splits", {}).get(split, {}):
+        pinned_size, entry = prefix_entry(rel, split, m["files"])  # generate --size N: the first N rows
         prefix_of = (pinned_size, entry["size"])
+    else:
+        entry = release_entry(rel, split, size_name)
     shards = [_check_shard(split_dir, f) for f in entry["files"]]
     first = next((safe_member(split_dir, f["path"]) for f in entry["files"]
                   if safe_member(split_dir, f["path"]).is_file()), None)
     here = (shard_software(first) if first is not None else None) or {}
     release = dict(entry.get("software", {}), renderer=entry.get("renderer", {}).get("device"))
-    try:
-        here_gen = json.loads((split_dir / "manifest.json").read_text()).get("generator_version")
-    except (OSError, json.JSONDecodeError):
-        here_gen = None
     report = VerifyReport(version, split, size_name, _verdict(shards, release), shards, here, release,
-                          entry_revision(entry), (entry.get("generator_version"), here_gen), prefix_of=prefix_of)
+                          entry_revision(entry), (entry.get("generator_version"), m.get("generator_version")),
+                          prefix_of=prefix_of)
     if reference is not None and report.verdict == "pixels":
         report.pixel_diff = _pixel_diff(split_dir, Path(reference), shards)
     return report
