@@ -187,6 +187,39 @@ def test_html_escapes_every_text_field(preds, generated_split, tmp_path):
     assert "src=" not in page and "http://" not in page.replace("https://example.org/code", "")
 
 
+@pytest.mark.parametrize("url", ["javascript:alert(3)", "JavaScript:alert(3)", "data:text/html,<b>x</b>",
+                                 "//evil.example/x", "https://example.org/\" onmouseover=\"alert(1)"])
+def test_submit_refuses_a_url_that_is_not_an_http_address_and_writes_nothing(preds, generated_split, tmp_path, url):
+    lb = tmp_path / "lb.json"
+    sub = _sub(preds, generated_split)
+    sub = dataclasses.replace(sub, method=dataclasses.replace(sub.method, url=url))
+    with pytest.raises(LeaderboardError, match="--url must be an http:// or https:// address"):
+        submit(sub, lb)
+    assert not lb.exists() and not (tmp_path / "scores").exists()
+
+
+def test_a_stored_javascript_url_renders_as_text_not_a_link(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split), lb)
+    doc = load(lb)
+    for e in doc["entries"]:
+        if e["kind"] == "evaluated":
+            e["method"]["url"] = "javascript:alert(3)"  # a leaderboard file written by hand or another tool
+    page, md = render_html(doc), render_markdown(doc, main_size="mini")  # details of the mini entries
+    assert 'href="javascript' not in page and "code (not linked): javascript:alert(3)" in page
+    assert "<javascript:" not in md and "code (not linked): javascript:alert(3)" in md
+
+
+def test_a_markdown_link_in_a_short_name_stays_text(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    sub = _sub(preds, generated_split, name="a method with a long name that needs a short one in the tables")
+    submit(dataclasses.replace(sub, method=dataclasses.replace(sub.method, short_name="[click](https://evil.example)")),
+           lb)
+    md = render_markdown(load(lb), page="ablations") + render_markdown(load(lb))
+    assert "[click](https://evil.example)" not in md
+    assert "\\[click\\](https://evil.example)" in md
+
+
 def test_markdown_has_one_table_per_split_and_sorts_by_the_chosen_metric(preds, generated_split, tmp_path):
     lb = tmp_path / "lb.json"
     submit(_sub(preds, generated_split, name="empty", file="empty.jsonl"), lb)

@@ -236,21 +236,30 @@ def test_resume_accepts_a_run_whose_config_holds_tuples(tmp_path, generated_spli
     assert (tmp_path / "run" / "model.pt").exists()
 
 
-def test_cpu_bf16_trains_the_step_in_bfloat16_and_keeps_float32_weights(tmp_path, generated_split):
+def test_cpu_bf16_autocast_computes_matmuls_in_bfloat16():
     from scod_bench.models.checkpoint import autocast_for
 
     with autocast_for("cpu", cpu_bf16=True):
         assert torch.mm(torch.ones(2, 2), torch.ones(2, 2)).dtype == torch.bfloat16
     with autocast_for("cpu"):
         assert torch.mm(torch.ones(2, 2), torch.ones(2, 2)).dtype == torch.float32
-    weights = {}
+
+
+def test_cpu_bf16_runs_the_step_in_bfloat16_only_on_a_cpu_with_native_bfloat16(tmp_path, generated_split):
+    from scod_bench.models.checkpoint import cpu_has_native_bf16
+
+    weights, precision = {}, {}
     for flag in (False, True):
         over = {"steps": 2, "batch_size": 2, "cpu_bf16": flag}
         train(TrainRequest("diff-unet-small", generated_split, tmp_path / str(flag), train_overrides=over),
               progress=False)
         weights[flag] = torch.load(tmp_path / str(flag) / "model.pt", weights_only=True)["state_dict"]
+        precision[flag] = json.loads((tmp_path / str(flag) / "run.json").read_text())["precision"]
+    native = cpu_has_native_bf16()
+    assert precision == {False: "float32", True: "bfloat16-autocast" if native else "float32"}
     assert all(v.dtype == torch.float32 for v in weights[True].values() if v.is_floating_point())
-    assert any(not torch.equal(weights[False][k], weights[True][k]) for k in weights[False])  # same seed, other math
+    differs = any(not torch.equal(weights[False][k], weights[True][k]) for k in weights[False])
+    assert differs == native  # same seed: other math only where bfloat16 actually ran
 
 
 @pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "baselines" / "configs").glob("*.json")),
@@ -297,3 +306,80 @@ def test_training_and_prediction_leave_subnormal_floats_on(tmp_path, generated_s
     predict(PredictRequest(None, tmp_path / "run" / "model.pt", generated_split, tmp_path / "p.jsonl"),
             progress=False)
     assert torch.tensor(1e-40) != 0
+
+
+@pytest.mark.parametrize("h, w, levels, radius", [(16, 16, 4, 3), (16, 24, 4, 4), (17, 15, 3, 2)])
+def test_the_fixed_correlation_lookup_equals_grid_sample_of_the_pooled_pyramid(h, w, levels, radius):
+    from scod_bench.models.raft import FixedCorrelation
+
+    torch.manual_seed(0)
+    corr = FixedCorrelation(levels, radius)
+    f1, f2 = torch.randn(2, 32, h, w), torch.randn(2, 32, h, w)
+    fast, ref = corr(f1, f2), corr.reference(f1, f2)
+    assert fast.shape == ref.shape == (2, levels * (2 * radius + 1) ** 2, h, w)
+    assert torch.allclose(fast, ref, atol=1e-5)
+
+
+@pytest.mark.parametrize("small", [True, False])
+def test_the_prepared_update_step_computes_raft_s_update_block_and_its_gradients(small):
+    """``prepare`` + ``step`` (loop-invariant shares hoisted) is ``UpdateBlock.forward``, gradients included."""
+    from scod_bench.models.raft import UpdateBlock
+
+    torch.manual_seed(0)
+    hidden, context, planes = (96, 64, 4 * 49) if small else (128, 128, 4 * 81)
+    block = UpdateBlock(planes, hidden, context, small)
+    h, ctx, corr = torch.randn(2, hidden, 16, 16), torch.randn(2, context, 16, 16), torch.randn(2, planes, 16, 16)
+    mask = torch.randn(2, 2, 16, 16)
+    outs = {}
+    for way in ("forward", "step"):
+        block.zero_grad()
+        got = block(h, ctx, corr, mask) if way == "forward" else block.step(h, block.prepare(ctx, corr), mask)
+        sum(t.square().sum() for t in got if t is not None).backward()
+        outs[way] = ([t for t in got if t is not None], [p.grad.clone() for p in block.parameters()])
+    for a, b in zip(*(outs[w][0] for w in outs)):
+        assert torch.allclose(a, b, atol=1e-5, rtol=1e-4)
+    for a, b in zip(*(outs[w][1] for w in outs)):
+        assert torch.allclose(a, b, atol=1e-4, rtol=1e-3)
+
+
+def _selection_run(tmp_path, generated_split, steps: int = 3, **extra):
+    over = {"steps": steps, "batch_size": 2, "val_every": 1, "checkpoint_every": 1, "lr": 1e-2, **extra}
+    return TrainRequest("diff-unet-small", generated_split, tmp_path / "run", val=generated_split,
+                        train_overrides=over)
+
+
+def test_model_pt_is_the_best_validation_pass_and_last_pt_the_last_step(tmp_path, generated_split):
+    result = train(_selection_run(tmp_path, generated_split), progress=False)
+    out = tmp_path / "run"
+    passes = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines() if '"val"' in x]
+    assert [p["step"] for p in passes] == [1, 2, 3]
+    for p in passes:
+        assert p["score"] == pytest.approx((p["val"]["movable_iou"] or 0) + (p["val"]["balanced_accuracy"] or 0))
+    best = max(passes, key=lambda p: (p["score"], -p["step"]))  # ties keep the earlier step
+    model, last = (torch.load(out / f, weights_only=True) for f in ("model.pt", "last.pt"))
+    assert model["step"] == best["step"] == result["selected_step"] and last["step"] == 3
+    assert json.loads((out / "run.json").read_text())["selected"] == {
+        "step": best["step"], "select_on": "movable_iou+balanced_accuracy", "score": best["score"]}
+
+
+def test_a_resumed_run_selects_as_an_uninterrupted_one(tmp_path, generated_split):
+    ref = train(_selection_run(tmp_path / "ref", generated_split), progress=False)
+    part = _selection_run(tmp_path / "cut", generated_split)
+    train(part, progress=False)
+    (tmp_path / "cut" / "run" / "model.pt").unlink()
+    for p in sorted((tmp_path / "cut" / "run" / "checkpoints").glob("*.pt"))[-1:]:
+        p.unlink()  # killed after the step-3 validation, before its checkpoint: resumes from step 2
+    resumed = train(dataclasses.replace(part, resume=True), progress=False)
+    assert resumed["selected_step"] == ref["selected_step"]
+    a, b = (torch.load(d / "run" / "model.pt", weights_only=True)["state_dict"] for d in (tmp_path / "ref",
+                                                                                        tmp_path / "cut"))
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_an_unknown_selection_metric_is_refused_with_the_choices():
+    from scod_bench.core.errors import ConfigError
+    from scod_bench.models.train import make_train_config
+    from scod_bench.models.diff_unet import DiffUNet
+
+    with pytest.raises(ConfigError, match="select_on names unknown metric.*'iou'.*movable_iou"):
+        make_train_config(DiffUNet, {"select_on": "iou+balanced_accuracy"})

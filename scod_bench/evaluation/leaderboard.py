@@ -13,6 +13,7 @@ import datetime as _dt
 import html
 import json
 import re
+import urllib.parse
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -179,6 +180,30 @@ def short_name_of(method: Method) -> str:
     return short
 
 
+URL_MAX = 2000
+"""Longest ``method.url`` accepted."""
+
+
+def url_of(method: Method) -> str | None:
+    """``method.url`` when it is an http(s) address (the only kind the pages link); a LeaderboardError
+    otherwise (``javascript:``, ``data:``, relative paths, spaces or quotes)."""
+    if method.url is None:
+        return None
+    if link_target(method.url) is None:
+        raise LeaderboardError(f"--url must be an http:// or https:// address of at most {URL_MAX} characters "
+                               f"without spaces or quotes, got {method.url[:80]!r}")
+    return method.url
+
+
+def link_target(url: Any) -> str | None:
+    """``url`` if a page may link it: a string, http or https with a host, no whitespace, control
+    characters, quotes or angle brackets; else None (the pages then show it as text)."""
+    if not isinstance(url, str) or len(url) > URL_MAX or re.search(r"[\s\x00-\x1f\x7f<>\"'`\\]", url):
+        return None
+    parts = urllib.parse.urlsplit(url)
+    return url if parts.scheme in ("http", "https") and parts.netloc else None
+
+
 def track_of(training_data: list[str], track: str | None, version: str) -> str:
     """The entry's track: ``track`` checked against ``training_data`` (standard allows only the official
     training splits of ``version``'s release), or derived from it when None."""
@@ -208,7 +233,7 @@ def make_entry(sub: Submission, report: dict[str, Any], track: str, release: str
     return {
         "kind": "evaluated",
         "method": {"name": sub.method.name, "short_name": short_name_of(sub.method),
-                   "description": sub.method.description, "url": sub.method.url,
+                   "description": sub.method.description, "url": url_of(sub.method),
                    "parameters": sub.method.parameters},
         "dataset": {k: d[k] for k in ("name", "version", "split", "size", "size_name", "manifest_sha256")},
         "metrics": report["metrics"],
@@ -627,7 +652,10 @@ def _value(m: dict[str, Any] | None, pct: bool) -> str:
 
 
 def _md_text(s: Any) -> str:
-    return html.escape(str(s), quote=False).replace("|", "\\|").replace("\n", " ")
+    """Text from an entry as inert Markdown: HTML escaped, and the characters that open a link or an
+    image (``[``, ``]``) or escape one (``\\``) backslash-escaped, so a name is never a live link."""
+    s = html.escape(str(s), quote=False).replace("\\", "\\\\").replace("[", "\\[").replace("]", "\\]")
+    return s.replace("|", "\\|").replace("\n", " ")
 
 
 def _mark_text(mark: dict[str, Any]) -> str:
@@ -726,8 +754,10 @@ def _md_details(info: dict[str, Any], entries: list[dict[str, Any]]) -> list[str
     facts = [f"**{_md_text(m['name'])}**" + (f": {_md_text(m['description'])}" if m["description"] else ""),
              f"track: {latest['track']}; training data: {_md_text(_training_text(latest))}; parameters: "
              f"{_params(latest)}" + ("; ablation" if latest["ablation"] else "")]
-    if m.get("url"):
-        facts.append(f"code: <{_md_text(m['url'])}>")
+    if link_target(m.get("url")):
+        facts.append(f"code: <{m['url']}>")
+    elif m.get("url"):
+        facts.append(f"code (not linked): {_md_text(m['url'])}")
     facts.append(f"submitter: {_md_text(latest['submitter']) or '–'}")
     out += [f"- {f}" for f in facts] + [""]
     if entries:
@@ -905,8 +935,10 @@ def _html_details(info: dict[str, Any], entries: list[dict[str, Any]]) -> str:
              f"parameters: {esc(_params(latest))}", f"submitter: {esc(latest['submitter'] or '–')}"]
     if latest["ablation"]:
         facts.append("ablation")
-    if m.get("url"):
-        facts.append(f'code: <a href="{esc(m["url"])}">{esc(m["url"])}</a>')
+    if link_target(m.get("url")):
+        facts.append(f'code: <a href="{esc(m["url"])}" rel="nofollow noopener">{esc(m["url"])}</a>')
+    elif m.get("url"):
+        facts.append(f"code (not linked): {esc(str(m['url']))}")
     parts = [f'<details id="{info["anchor"]}"><summary><b>{esc(m["short_name"])}</b> — {esc(m["name"])}</summary>',
              f"<p>{esc(m['description'])}</p>" if m["description"] else "",
              "<ul>" + "".join(f"<li>{f}</li>" for f in facts) + "</ul>"]

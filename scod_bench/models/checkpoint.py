@@ -95,6 +95,20 @@ def flush_denormals(enabled: bool):
         torch.set_flush_denormal(False)
 
 
+def cpu_has_native_bf16() -> bool:
+    """Whether oneDNN runs bfloat16 convolutions natively on this CPU (AVX-512 BF16 or AMX).
+
+    Without it, bfloat16 autocast falls back to reference kernels: a raft-small-diff training step ran
+    at 0.2 samples/s under it against 6 in float32 on an AVX2-only AMD EPYC (2 threads, batch 8).
+    """
+    import torch
+
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
 def autocast_for(device, bf16: bool = True, cpu_bf16: bool = False):
     """bfloat16 autocast on a CUDA device when ``bf16``, on the CPU when ``cpu_bf16``; else a no-op context
     (float32)."""

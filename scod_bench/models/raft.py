@@ -93,13 +93,46 @@ class Encoder(nn.Module):
 
 class FixedCorrelation(nn.Module):
     """All-pairs correlation of two B x D x h x w feature maps, looked up at the identity coordinates:
-    -> B x (levels * (2r+1)^2) x h x w."""
+    -> B x (levels * (2r+1)^2) x h x w, channels ordered (level, dy, dx).
+
+    Level l average-pools the correlation volume l times (2x2, stride 2) and samples it bilinearly
+    (zeros outside) at (y / 2^l + dy, x / 2^l + dx), dy, dx in [-r, r]. Pooling and bilinear sampling
+    at fixed points are both linear and separable in y and x, so each level is two small matrix
+    products, ``A_l[y, dy, u]`` over the volume's rows and ``A_l[x, dx, v]`` over its columns
+    (``lookup_matrix``); the result equals ``grid_sample`` of the pooled volume (``reference``) up to
+    float rounding, at a fraction of its cost and that of its backward pass.
+    """
 
     def __init__(self, levels: int = 4, radius: int = 4):
         super().__init__()
         self.levels, self.radius = levels, radius
 
+    def lookup_matrix(self, n: int, level: int, device=None) -> torch.Tensor:
+        """n x (2r+1) x n float32: row i, offset k -> weights over the n full-resolution cells of one axis
+        (pooling ``level`` times, then linear interpolation at i / 2^level + k - r, zero outside)."""
+        pool = torch.eye(n, dtype=torch.float64)
+        for _ in range(level):  # avg_pool2d(2, 2) along one axis: floor(m / 2) outputs
+            m = pool.shape[0] // 2
+            pool = 0.5 * (pool[0:2 * m:2] + pool[1:2 * m:2])
+        cells = pool.shape[0]
+        pos = (torch.arange(n, dtype=torch.float64)[:, None] / 2 ** level
+               + torch.arange(-self.radius, self.radius + 1, dtype=torch.float64)[None, :])
+        hat = (1 - (pos[..., None] - torch.arange(cells, dtype=torch.float64)).abs()).clamp_min(0)
+        return (hat @ pool).to(device=device, dtype=torch.float32)
+
     def forward(self, f1: torch.Tensor, f2: torch.Tensor) -> torch.Tensor:
+        b, d, h, w = f1.shape
+        corr = torch.einsum("bdi,bdj->bij", f1.flatten(2), f2.flatten(2)) / d ** 0.5
+        corr = corr.float().reshape(b, h, w, h, w)  # (query y, x; target u, v)
+        out = []
+        for level in range(self.levels):
+            ay, ax = self.lookup_matrix(h, level, f1.device), self.lookup_matrix(w, level, f1.device)
+            rows = torch.einsum("byxuv,yku->byxkv", corr, ay)
+            out.append(torch.einsum("byxkv,xlv->bklyx", rows, ax).reshape(b, -1, h, w))
+        return torch.cat(out, 1).to(f1.dtype)
+
+    def reference(self, f1: torch.Tensor, f2: torch.Tensor) -> torch.Tensor:
+        """The same lookup by ``grid_sample`` on an explicitly pooled pyramid (RAFT's formulation; slow)."""
         b, d, h, w = f1.shape
         corr = torch.einsum("bdi,bdj->bij", f1.flatten(2), f2.flatten(2)) / d ** 0.5
         corr = corr.reshape(b * h * w, 1, h, w)
@@ -135,6 +168,37 @@ class ConvGRU(nn.Module):
         q = torch.tanh(self.convq(torch.cat([r * h, x], 1)))
         return (1 - z) * h + z * q
 
+    def prepare(self, static: torch.Tensor) -> "GRUPlan":
+        """The loop-invariant part of ``forward(h, cat([static, dynamic]))``: the three gate convolutions
+        are linear in their input channels (zero padding included), so the ``static`` channels' share
+        (with the biases) is computed once, and z and r become one convolution over (h, dynamic)."""
+        hid, cs = self.convz.out_channels, static.shape[1]
+        w = torch.cat([self.convz.weight, self.convr.weight, self.convq.weight], 0)
+        bias = torch.cat([self.convz.bias, self.convr.bias, self.convq.bias], 0)
+        pre = F.conv2d(static, w[:, hid:hid + cs], bias, padding=self.convz.padding)
+        dyn = torch.cat([w[:, :hid], w[:, hid + cs:]], 1)  # weights over (h, dynamic)
+        return GRUPlan(pre[:, :2 * hid], pre[:, 2 * hid:], dyn[:2 * hid], dyn[2 * hid:], self.convz.padding)
+
+    @staticmethod
+    def step(h: torch.Tensor, dynamic: torch.Tensor, plan: "GRUPlan") -> torch.Tensor:
+        """``forward(h, cat([static, dynamic]))`` for the ``static`` that ``plan`` was prepared with."""
+        zr = torch.sigmoid(F.conv2d(torch.cat([h, dynamic], 1), plan.w_zr, padding=plan.padding) + plan.zr)
+        z, r = zr.chunk(2, 1)
+        q = torch.tanh(F.conv2d(torch.cat([r * h, dynamic], 1), plan.w_q, padding=plan.padding) + plan.q)
+        return h + z * (q - h)
+
+
+@dataclass
+class GRUPlan:
+    """A ``ConvGRU``'s loop-invariant terms: static-input shares of the z|r and q gates (with biases),
+    B x 2h x H x W and B x h x H x W, and the gate weights over (hidden, dynamic input)."""
+
+    zr: torch.Tensor
+    q: torch.Tensor
+    w_zr: torch.Tensor
+    w_q: torch.Tensor
+    padding: tuple[int, int]
+
 
 class SepConvGRU(nn.Module):
     """A 1x5 GRU followed by a 5x1 GRU (RAFT's full update block)."""
@@ -146,6 +210,13 @@ class SepConvGRU(nn.Module):
 
     def forward(self, h: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         return self.vertical(self.horizontal(h, x), x)
+
+    def prepare(self, static: torch.Tensor) -> tuple[GRUPlan, GRUPlan]:
+        return self.horizontal.prepare(static), self.vertical.prepare(static)
+
+    @staticmethod
+    def step(h: torch.Tensor, dynamic: torch.Tensor, plan: tuple[GRUPlan, GRUPlan]) -> torch.Tensor:
+        return ConvGRU.step(ConvGRU.step(h, dynamic, plan[0]), dynamic, plan[1])
 
 
 class MotionEncoder(nn.Module):
@@ -168,6 +239,20 @@ class MotionEncoder(nn.Module):
     def forward(self, corr: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         return torch.cat([self.conv(torch.cat([self.convc(corr), self.convm(mask)], 1)), mask], 1)
 
+    def prepare(self, corr: torch.Tensor) -> torch.Tensor:
+        """The correlation's share of ``conv``'s pre-activation (bias included): the lookup is at fixed
+        coordinates, so ``convc(corr)`` is the same at every iteration."""
+        conv = self.conv[0]
+        c = self.convc(corr)
+        return F.conv2d(c, conv.weight[:, :c.shape[1]], conv.bias, padding=conv.padding)
+
+    def step(self, corr_share: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """``forward(corr, mask)`` given ``prepare(corr)``."""
+        conv = self.conv[0]
+        m = self.convm(mask)
+        y = corr_share + F.conv2d(m, conv.weight[:, conv.in_channels - m.shape[1]:], padding=conv.padding)
+        return torch.cat([F.relu(y), mask], 1)
+
 
 class UpdateBlock(nn.Module):
     """GRU step: (hidden, context, corr, mask) -> (hidden, mask delta, upsampling weights or None)."""
@@ -183,9 +268,27 @@ class UpdateBlock(nn.Module):
                                                        nn.Conv2d(256, 64 * 9, 1))
 
     def forward(self, h, ctx, corr, mask):
+        """One step as RAFT writes it (the reference for ``prepare`` + ``step``)."""
         h = self.gru(h, torch.cat([ctx, self.motion(corr, mask)], 1))
         up = None if self.upmask is None else 0.25 * self.upmask(h)
         return h, self.head(h), up
+
+    def prepare(self, ctx: torch.Tensor, corr: torch.Tensor):
+        """What every iteration shares: the correlation's and the context's shares of the motion and
+        gate convolutions (``MotionEncoder.prepare``, ``ConvGRU.prepare``)."""
+        return self.motion.prepare(corr), self.gru.prepare(ctx)
+
+    def step(self, h, plan, mask):
+        """``forward(h, ctx, corr, mask)`` for the ``ctx`` and ``corr`` that ``plan`` was prepared with:
+        the same function, about a quarter fewer multiply-adds per iteration."""
+        corr_share, gru_plan = plan
+        h = self.gru.step(h, self.motion.step(corr_share, mask), gru_plan)
+        up = None if self.upmask is None else 0.25 * self.upmask(h)
+        return h, self.head(h), up
+
+
+def _nhwc(x: torch.Tensor) -> torch.Tensor:
+    return x.contiguous(memory_format=torch.channels_last)
 
 
 def convex_upsample(x: torch.Tensor, weights: torch.Tensor, factor: int = 8) -> torch.Tensor:
@@ -241,11 +344,13 @@ class RAFTMask(MaskModel):
         corr = self.corr(f1, f2)
         context_in = torch.cat([x1, x2, (obs1 - obs2).abs()], 1) if self.cfg.diff_context else x1
         net, ctx = torch.split(self.cnet(context_in), [self.hidden, self.context], 1)
-        net, ctx = torch.tanh(net), torch.relu(ctx)
-        mask = torch.zeros(obs1.shape[0], 2, h // 8, w // 8, device=obs1.device, dtype=obs1.dtype)
+        # the recurrent loop in channels-last (NHWC): oneDNN's native layout, no reorder per convolution
+        net, ctx, corr = (_nhwc(t) for t in (torch.tanh(net), torch.relu(ctx), corr))
+        mask = _nhwc(torch.zeros(obs1.shape[0], 2, h // 8, w // 8, device=obs1.device, dtype=obs1.dtype))
         outputs = []
+        plan = self.update.prepare(ctx, corr)
         for _ in range(self.cfg.iters):
-            net, delta, up = self.update(net, ctx, corr, mask)
+            net, delta, up = self.update.step(net, plan, mask)
             mask = mask + delta
             outputs.append(F.interpolate(mask, size=(h, w), mode="bilinear", align_corners=True) if up is None
                            else convex_upsample(mask, up))

@@ -4,9 +4,16 @@ Run directory::
 
     RUN_DIR/run.json                  model name + config, TrainConfig, data paths, software versions
     RUN_DIR/checkpoints/step-NNNNNNN.pt   full training state every ``checkpoint_every`` steps (last 2 kept)
-    RUN_DIR/model.pt                  final weights: {"format", "model", "model_config", "state_dict", "step"}
+    RUN_DIR/best.pt                   the weights of the best validation pass so far (``select_on``), with
+                                      its "val" metrics and "score"
+    RUN_DIR/last.pt                   the last step's weights
+    RUN_DIR/model.pt                  the run's result: best.pt's weights when the run validated, else
+                                      last.pt's; {"format", "model", "model_config", "state_dict", "step"}
     RUN_DIR/metrics.jsonl             {"step", "loss", "lr", "samples_per_s", "elapsed_s"} and
-                                      {"step", "val": {metric: value}} lines
+                                      {"step", "val": {metric: value}, "score"} lines
+
+``run.json`` also records the precision the step ran in (``precision``) and, once the run ends, the
+selected step (``selected``: step, the ``select_on`` rule, its score).
 
 Checkpoints are plain dicts of tensors and primitives, loaded with
 ``torch.load(..., weights_only=True)``. Batches are a pure function of
@@ -21,6 +28,7 @@ import hashlib
 import json
 import math
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -32,7 +40,13 @@ import numpy as np
 
 from scod_bench.core.errors import ConfigError, ScodError
 
-from .checkpoint import CHECKPOINT_FORMAT, autocast_for, flush_denormals, model_checkpoint, save_atomic
+from .checkpoint import (CHECKPOINT_FORMAT, autocast_for, cpu_has_native_bf16, flush_denormals, model_checkpoint,
+                         save_atomic)
+
+
+SELECTABLE_METRICS = ("movable_iou", "immovable_accuracy", "free_space_accuracy", "moved_accuracy", "accuracy",
+                      "balanced_accuracy")
+"""Evaluator metrics (``validate``) a run can select its checkpoint on."""
 
 
 @dataclass
@@ -88,6 +102,9 @@ class TrainConfig:
     spurious blobs on identical pairs; 0 disables."""
     presence_topk: int = 4
     """Pixels per mask the presence term reads (4: just above the evaluator's 3.3-px identical floor)."""
+    select_on: str = "movable_iou+balanced_accuracy"
+    """The validation score that picks ``model.pt``: the sum of these ``+``-joined evaluator metrics
+    (higher is better; an undefined metric counts 0)."""
 
     def augment(self):
         from .augment import Augment
@@ -155,6 +172,10 @@ def make_train_config(model_cls: type, overrides: dict[str, Any]) -> TrainConfig
         raise ConfigError(f"scheduler must be none, onecycle or multistep, got {cfg.scheduler!r}")
     if cfg.steps < 1 or cfg.batch_size < 1 or cfg.checkpoint_every < 1:
         raise ConfigError("steps, batch_size and checkpoint_every must be >= 1")
+    unknown_metrics = set(cfg.select_on.split("+")) - set(SELECTABLE_METRICS)
+    if unknown_metrics:
+        raise ConfigError(f"select_on names unknown metric(s) {sorted(unknown_metrics)}; choose from "
+                          f"{list(SELECTABLE_METRICS)} joined by '+'")
     if not (0 <= cfg.photometric <= 1 and 0 <= cfg.zoom_out <= 1.5 and 0 <= cfg.zoom_prob <= 1
             and cfg.dice_weight >= 0 and cfg.presence_weight >= 0 and cfg.presence_topk >= 1):
         raise ConfigError("need 0 <= photometric <= 1, 0 <= zoom_out <= 1.5, 0 <= zoom_prob <= 1, dice_weight >= 0, "
@@ -224,6 +245,19 @@ def validate(model, val_dir: Path, device: str, batch: int) -> dict[str, Any]:
     return {k: m["value"] for k, m in report["metrics"].items()}
 
 
+def selection_score(val: dict[str, Any], select_on: str) -> float:
+    """The ``select_on`` score of one validation pass: the sum of the named metrics (None counts 0)."""
+    return float(sum(val.get(name) or 0.0 for name in select_on.split("+")))
+
+
+def step_precision(device: str, tcfg: TrainConfig) -> str:
+    """What the training step runs in: "bfloat16-autocast" or "float32" (``cpu_bf16`` asks for bfloat16 on
+    the CPU, granted only where the CPU has native bfloat16: ``checkpoint.cpu_has_native_bf16``)."""
+    if str(device).startswith("cuda"):
+        return "bfloat16-autocast" if tcfg.bf16 else "float32"
+    return "bfloat16-autocast" if tcfg.cpu_bf16 and cpu_has_native_bf16() else "float32"
+
+
 def _load_init(req: TrainRequest, model) -> None:
     """Copy the weights of ``req.init`` into ``model``; refuse another model or config."""
     from .checkpoint import load_checkpoint
@@ -291,9 +325,6 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
 
     from scod_bench.data.torch_dataset import SCODDataset
 
-    from .augment import presence_loss, soft_dice_loss
-    from .base import final_logits
-
     out = Path(req.out)
     record, software = _run_record(req, model, tcfg)
     existing = _checkpoints(out)
@@ -304,8 +335,9 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
         if {k: old.get(k) for k in record} != json.loads(json.dumps(record)):  # tuples are JSON lists on disk
             raise ScodError(f"{out} was started with another model, config or data; --resume needs the same "
                             "command (or choose another --out)")
+    precision = step_precision(req.device, tcfg)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "run.json").write_text(json.dumps(dict(record, software=software), indent=1) + "\n")
+    _write_run_json(out, dict(record, software=software, precision=precision))
 
     if not model.trainable:
         return _fit_untrainable(req, model, out)
@@ -319,31 +351,22 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
         sched.load_state_dict(state["scheduler"])
         start = int(state["step"])
         _trim_log(out, start)
+    best = _Best.resume(out, start)
     batches = _Batches(SCODDataset(req.data), tcfg.batch_size, tcfg.seed, tcfg.max_train_tuples)
     augment = tcfg.augment()
     model.train()
     bar = tqdm(total=tcfg.steps, initial=start, unit="step", desc=f"train {req.model}", disable=not progress,
                file=sys.stderr)
+    if progress and tcfg.cpu_bf16 and precision == "float32" and req.device == "cpu":
+        bar.write("cpu_bf16: this CPU has no native bfloat16 (AVX-512 BF16 or AMX); the step runs in float32")
     t0, seen, loss_sum, loss_n, last_loss = time.time(), 0, 0.0, 0, math.nan
     val: dict[str, Any] | None = None
+
     for step in range(start, tcfg.steps):
-        obs1, obs2, masks = (x.to(req.device) for x in augment(*batches(step), seed=tcfg.seed, step=step))
-        with autocast_for(req.device, tcfg.bf16, tcfg.cpu_bf16):
-            outputs = model(obs1, obs2)
-            loss = model.loss(outputs, masks)
-            if tcfg.dice_weight:
-                loss = loss + tcfg.dice_weight * soft_dice_loss(final_logits(outputs).float(), masks)
-            if tcfg.presence_weight:
-                loss = loss + tcfg.presence_weight * presence_loss(final_logits(outputs).float(), masks,
-                                                                   tcfg.presence_topk)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if tcfg.grad_clip:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
-        opt.step()
-        sched.step()
+        batch = augment(*batches(step), seed=tcfg.seed, step=step)
+        obs1, obs2, masks = (x.to(req.device) for x in batch)
+        last_loss = _step(model, opt, sched, tcfg, req.device, precision, obs1, obs2, masks)
         seen += tcfg.batch_size
-        last_loss = float(loss.detach())
         loss_sum, loss_n = loss_sum + last_loss, loss_n + 1
         bar.update(1)
         bar.set_postfix(loss=f"{last_loss:.4f}")
@@ -364,10 +387,88 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
             with torch.no_grad():
                 val = validate(model, req.val, req.device, tcfg.val_batch_size)
             model.train()
-            _log(out, {"step": done, "val": val})
+            score = selection_score(val, tcfg.select_on)
+            improved = best.offer(done, score, val, req.model, model)
+            _log(out, {"step": done, "val": val, "score": score})
+            bar.write(_val_line(done, val, score, tcfg.select_on, best, improved))
     bar.close()
-    save_atomic(model_checkpoint(req.model, model, tcfg.steps), out / "model.pt")
-    return {"step": tcfg.steps, "loss": last_loss, "val": val, "model_path": str(out / "model.pt")}
+    save_atomic(model_checkpoint(req.model, model, tcfg.steps), out / "last.pt")
+    selected = best.step if best.step is not None else tcfg.steps
+    shutil.copyfile(out / ("best.pt" if best.step is not None else "last.pt"), out / ".model.pt.tmp")
+    os.replace(out / ".model.pt.tmp", out / "model.pt")
+    _write_run_json(out, dict(json.loads((out / "run.json").read_text()),
+                              selected={"step": selected, "select_on": tcfg.select_on, "score": best.score}))
+    return {"step": tcfg.steps, "loss": last_loss, "val": val, "selected_step": selected,
+            "model_path": str(out / "model.pt")}
+
+
+def _step(model, opt, sched, tcfg: TrainConfig, device: str, precision: str, obs1, obs2, masks) -> float:
+    """One optimiser step on a batch; returns its loss."""
+    import torch
+
+    from .augment import presence_loss, soft_dice_loss
+    from .base import final_logits
+
+    with autocast_for(device, tcfg.bf16, precision != "float32"):
+        outputs = model(obs1, obs2)
+        loss = model.loss(outputs, masks)
+        if tcfg.dice_weight:
+            loss = loss + tcfg.dice_weight * soft_dice_loss(final_logits(outputs).float(), masks)
+        if tcfg.presence_weight:
+            loss = loss + tcfg.presence_weight * presence_loss(final_logits(outputs).float(), masks,
+                                                               tcfg.presence_topk)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if tcfg.grad_clip:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), tcfg.grad_clip)
+    opt.step()
+    sched.step()
+    return float(loss.detach())
+
+
+class _Best:
+    """The best validation pass so far, kept as RUN_DIR/best.pt (weights, step, val metrics, score)."""
+
+    def __init__(self, out: Path, step: int | None = None, score: float | None = None):
+        self.path, self.step, self.score = out / "best.pt", step, score
+
+    @classmethod
+    def resume(cls, out: Path, step: int) -> "_Best":
+        """The best pass of a resumed run up to ``step`` (a later one is made again, identically)."""
+        from .checkpoint import load_checkpoint
+
+        path = out / "best.pt"
+        if not path.exists():
+            return cls(out)
+        ckpt = load_checkpoint(path)
+        if ckpt["step"] > step:
+            path.unlink()
+            return cls(out)
+        return cls(out, ckpt["step"], ckpt["score"])
+
+    def offer(self, step: int, score: float, val: dict[str, Any], name: str, model) -> bool:
+        """Keep ``model`` if ``score`` beats the best so far (ties keep the earlier step)."""
+        if self.score is not None and score <= self.score:
+            return False
+        save_atomic(dict(model_checkpoint(name, model, step), val=val, score=score), self.path)
+        self.step, self.score = step, score
+        return True
+
+
+def _val_line(step: int, val: dict[str, Any], score: float, select_on: str, best: _Best, improved: bool) -> str:
+    def pct(k: str) -> str:
+        return "-" if val.get(k) is None else f"{100 * val[k]:.1f} %"
+
+    iou = "-" if val.get("movable_iou") is None else f"{val['movable_iou']:.3f}"
+    mark = "new best" if improved else f"best {best.score:.4f} at step {best.step:,}"
+    return (f"val @ step {step:,}: movable IoU {iou}, immovable {pct('immovable_accuracy')}, free space "
+            f"{pct('free_space_accuracy')}, balanced {pct('balanced_accuracy')}; {select_on} = {score:.4f} ({mark})")
+
+
+def _write_run_json(out: Path, doc: dict[str, Any]) -> None:
+    tmp = out / ".run.json.tmp"
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    os.replace(tmp, out / "run.json")
 
 
 def _fit_untrainable(req: TrainRequest, model, out: Path) -> dict[str, Any]:
