@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from corrupting import flip_middle_byte
 
+from scod_bench.core.errors import ScodError
 from scod_bench.evaluation.evaluate import EvaluationError, evaluate, format_report, load_ground_truth
 from scod_bench.evaluation.metrics import OutcomeRule
 from scod_bench.evaluation.predictions import PredictionError, PredictionWriter, load_schema
@@ -177,3 +178,64 @@ def test_a_corrupted_split_file_is_refused(generated_split, gt, tmp_path):
     flip_middle_byte(shard)
     with pytest.raises(EvaluationError, match="sha256 mismatch"):
         evaluate(_write(tmp_path / "p.jsonl", gt), copy)
+
+
+def _hostile_copy(generated_split, tmp_path):
+    out = tmp_path / "split"
+    shutil.copytree(generated_split, out)
+    return out
+
+
+@pytest.mark.parametrize("where", ["../outside/x.parquet", "/etc/hostname", "data/../../x.parquet", "README.md"])
+def test_a_manifest_path_outside_the_split_data_is_refused_before_anything_is_read(generated_split, tmp_path,
+                                                                                   where):
+    from scod_bench.data.torch_dataset import SCODDataset
+
+    split = _hostile_copy(generated_split, tmp_path)
+    m = json.loads((split / "manifest.json").read_text())
+    m["files"][0]["path"] = where
+    (split / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(EvaluationError, match="refusing this manifest"):
+        load_ground_truth(split, verify_files=False)
+    with pytest.raises(ScodError, match="refusing this manifest"):
+        SCODDataset(split)
+
+
+def test_a_shard_the_manifest_does_not_list_is_refused_by_the_evaluator_and_the_loader(generated_split, tmp_path):
+    from scod_bench.data.torch_dataset import SCODDataset
+
+    split = _hostile_copy(generated_split, tmp_path)
+    first = sorted((split / "data").glob("*.parquet"))[0]
+    shutil.copy(first, split / "data" / "extra.parquet")
+    with pytest.raises(EvaluationError, match=r"1 shard\(s\) manifest.json does not list \(data/extra.parquet\)"):
+        load_ground_truth(split)
+    with pytest.raises(ScodError, match="does not list"):
+        SCODDataset(split)
+
+
+@pytest.mark.parametrize("text, says", [("{not json", "is not readable JSON"), ('{"version": "v1"}', "lists no files"),
+                                        ('{"files": [1]}', "files\\[0\\] is not an object"), ("[]", "lists no files")])
+def test_a_broken_manifest_is_one_line_naming_the_problem(generated_split, tmp_path, text, says):
+
+    split = _hostile_copy(generated_split, tmp_path)
+    (split / "manifest.json").write_text(text)
+    with pytest.raises(EvaluationError, match=says):
+        load_ground_truth(split)
+
+
+def test_a_damaged_shard_under_no_verify_is_one_line_not_a_traceback(generated_split, tmp_path):
+
+    split = _hostile_copy(generated_split, tmp_path)
+    shard = sorted((split / "data").glob("*.parquet"))[0]
+    shard.write_bytes(shard.read_bytes()[:-1])  # the footer's last byte gone
+    with pytest.raises(EvaluationError, match="is not a readable split shard"):
+        load_ground_truth(split, verify_files=False)
+
+
+def test_evaluate_json_into_a_directory_is_refused_before_scoring(generated_split, tmp_path):
+    out = tmp_path / "report"
+    out.mkdir()
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "evaluate", str(tmp_path / "none.jsonl"),
+                        "--data", str(generated_split), "--json", str(out)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2 and "is a directory; give the path of a file to write" in r.stderr and not r.stdout

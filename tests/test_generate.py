@@ -178,3 +178,14 @@ def test_a_kill_inside_a_shard_keeps_finished_tuples_and_resumes_byte_identicall
     assert result["reused_rows"] == 1 and result["generated"] == N - 1
     assert _shard_bytes(out) == _shard_bytes(reference)
     assert not (out / ".rows").exists()
+
+
+def test_a_shard_cut_short_with_no_manifest_to_vouch_for_it_is_made_again(generated_root, tmp_path):
+    out = tmp_path / "test-id"
+    shutil.copytree(generated_root / "v1" / "mini" / "test-id", out)
+    (out / "manifest.json").unlink()  # killed between the last shard and the manifest
+    shard = sorted((out / "data").glob("*.parquet"))[1]
+    good = shard.read_bytes()
+    shard.write_bytes(good[: len(good) // 2])
+    res = generate_split(GenerateRequest(load_spec("test-id"), "mini", 4, out, shard_size=2), progress=False)
+    assert res["repaired"] == [str(shard)] and shard.read_bytes() == good and (out / "manifest.json").is_file()

@@ -519,3 +519,35 @@ def test_cli_retire_reads_the_checkpoint_from_the_commit_and_refuses_a_changed_f
     assert r.returncode == 0, r.stderr
     [entry] = [e for e in load(lb)["entries"] if e["kind"] == "evaluated"]
     assert entry["ablation"] and f"(sha256 {hashlib.sha256(b'weights').hexdigest()})" in entry["notes"]
+
+
+@pytest.mark.parametrize("content, says", [
+    (b"\xff\xfe{}", "is not valid JSON"), (b"[" * 100_000 + b"]" * 100_000, "nested too deeply"),
+    (b'{"schema_version": 1, "entries": [1]}', "schema 1 'entries' must be an array of objects"),
+    (b'{"schema_version": 1, "entries": "abc"}', "schema 1 'entries' must be an array of objects"),
+    (b'{"schema_version": 2, "entries": [' + b"1" * 5000 + b"]}", "is not valid JSON"), (None, "is a directory")])
+def test_a_hostile_leaderboard_file_is_one_line_and_exit_2(tmp_path, content, says):
+    lb = tmp_path / "lb.json"
+    lb.mkdir() if content is None else lb.write_bytes(content)
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "leaderboard", "--leaderboard", str(lb)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and says in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_submit_to_a_read_only_leaderboard_is_refused_and_changes_nothing(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split), lb)
+    before, scores = lb.read_bytes(), sorted((tmp_path / "scores").iterdir())
+    lb.chmod(0o444)
+    with pytest.raises(LeaderboardError, match=r"is read-only \(mode 444\); make it writable"):
+        submit(_sub(preds, generated_split, name="another", file="empty.jsonl"), lb)
+    assert lb.read_bytes() == before and sorted((tmp_path / "scores").iterdir()) == scores
+    assert lb.stat().st_mode & 0o777 == 0o444
+
+
+def test_a_replaced_leaderboard_keeps_its_permission_bits(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split), lb)
+    lb.chmod(0o640)
+    submit(_sub(preds, generated_split, name="another", file="empty.jsonl"), lb)
+    assert lb.stat().st_mode & 0o777 == 0o640 and len(load(lb)["entries"]) > 1

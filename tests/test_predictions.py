@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -31,3 +32,10 @@ def test_any_bytes_line_parses_or_raises_a_prediction_error(raw):
         parse_line(raw, 3, (4, 4))
     except PredictionError as exc:
         assert str(exc).startswith("line 3")
+
+
+@pytest.mark.parametrize("line, says", [("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+                                        ('{"id": ' + "1" * 5000 + "}", "not valid JSON")])
+def test_a_hostile_predictions_line_is_a_prediction_error(line, says):
+    with pytest.raises(PredictionError, match=says):
+        parse_line(line, 1, (128, 128))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -192,14 +193,32 @@ def test_every_full_pin_begins_with_the_rows_of_its_mini_pin():
 
 
 def test_download_source_generate_makes_the_mini_test_id_of_the_release_here(tmp_path):
-    """On every CI machine: the mini test-id generated here is the pinned release, byte for byte."""
+    """On every CI machine: the mini test-id generated here is the pinned release, row for row (byte for byte
+    on a CPU of the release's model; elsewhere the shard records another machine as its provenance)."""
     out = tmp_path / "test-id"
     r = cli("download", "--split", "test-id", "--size", "mini", "--source", "generate", "--out", str(out), "--quiet")
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "matches v1 release: v1 mini test-id, 1 shard(s) byte-identical" in r.stdout
+    assert re.search(r"matches v1 release: v1 mini test-id, (1 shard\(s\) byte-identical|every row identical)",
+                     r.stdout), r.stdout
     preds = tmp_path / "naive.jsonl"
     ckpt = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints" / "naive.pt"
     assert cli("predict", "--checkpoint", str(ckpt), "--data", str(out), "--out", str(preds), "--quiet").returncode == 0
     ev = cli("evaluate", str(preds), "--data", str(out), "--json", str(tmp_path / "report.json"))
     assert ev.returncode == 0, ev.stderr
     assert json.loads((tmp_path / "report.json").read_text())["dataset"]["size"] == 60
+
+
+def test_an_unlisted_extra_shard_is_not_the_release_as_its_readers_read_it(release, copy):
+    shutil.copy(copy / SHARD, copy / "data" / "test-id-00002-of-00002.parquet")  # load_dataset would read 6 rows
+    r = cli("verify", str(copy), "--release", str(release))
+    assert r.returncode == 1, r.stdout
+    assert r.stdout.startswith("NOT a copy of the v1 release as its readers read it")
+    assert "1 shard(s) in data/ that manifest.json does not list (data/test-id-00002-of-00002.parquet)" in r.stdout
+
+
+def test_a_manifest_whose_sha256_disagrees_with_its_shard_is_not_the_release(release, copy):
+    m = json.loads((copy / "manifest.json").read_text())
+    m["files"][0]["sha256"] = "0" * 64
+    (copy / "manifest.json").write_text(json.dumps(m))
+    r = cli("verify", str(copy), "--release", str(release))
+    assert r.returncode == 1 and "manifest.json records" in r.stdout and "the evaluator refuses it" in r.stdout

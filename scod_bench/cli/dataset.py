@@ -33,7 +33,7 @@ def cmd_generate(args) -> int:
                           address=args.address)
     result = generate_split(req, progress=not args.quiet)
     for path in result["repaired"]:
-        print(f"{path}: did not match manifest.json; generated it again")
+        print(f"{path}: damaged or not the file manifest.json lists; generated it again")
     if result["complete"]:
         print(f"{args.out}: {n} tuples of {spec.dataset_id} in {req.n_shards} shard(s); manifest.json and README.md written")
     else:

@@ -21,8 +21,10 @@ def cmd_train(args) -> int:
     res = train(req, progress=not args.quiet)
     val = res["val"] or {}
     summary = ", ".join(f"{k} {v:.3f}" for k, v in val.items() if isinstance(v, float))
-    print(f"{args.out}: {res['step']} steps, final loss {res['loss']}; val: {summary or 'not run'}; "
-          f"weights {res['model_path']}")
+    chosen = f" (the best validation pass, step {res['selected_step']:,})" if res.get("selected_step") is not None \
+        and res["val"] is not None else ""
+    print(f"{args.out}: {res['step']} steps, final loss {res['loss']}; last val: {summary or 'not run'}; "
+          f"weights {res['model_path']}{chosen}")
     return 0
 
 

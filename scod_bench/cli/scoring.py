@@ -12,9 +12,11 @@ from scod_bench.core.errors import ScodError
 
 
 def cmd_evaluate(args) -> int:
-    from scod_bench.core.atomic import write_atomic
+    from scod_bench.core.atomic import check_output_file, write_atomic
     from scod_bench.evaluation.evaluate import EvalConfig, evaluate, format_report
 
+    if args.json:
+        check_output_file(args.json)  # before the work, not after the report is printed
     report = evaluate(args.predictions, args.data, EvalConfig(verify_files=not args.no_verify))
     print(format_report(report))
     if args.json:
@@ -67,12 +69,15 @@ def cmd_leaderboard(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from scod_bench.core.atomic import write_atomic
+    from scod_bench.core.atomic import check_output_file, write_atomic
     from scod_bench.evaluation.compare import CompareConfig, compare_methods, format_comparison, plot_comparison
     from scod_bench.evaluation.evaluate import EvalConfig
     from scod_bench.evaluation.metrics import BootstrapConfig
 
     cfg = CompareConfig(BootstrapConfig(resamples=args.resamples), args.alpha, EvalConfig(verify_files=not args.no_verify))
+    for out in (args.json, args.plot):
+        if out:
+            check_output_file(out)
     if args.leaderboard is not None:
         from scod_bench.evaluation.leaderboard import compare_entries
 

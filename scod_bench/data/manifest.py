@@ -7,6 +7,7 @@ functions hash a file, check it against its entry and resolve a listed path safe
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 from pathlib import Path, PurePosixPath
 
@@ -44,3 +45,68 @@ def safe_member(out: Path, rel: str) -> Path:
     if not str(target).startswith(str(out.resolve()) + os.sep):
         raise DownloadError(f"manifest path '{rel}' escapes the output directory; refusing this manifest")
     return target
+
+
+MANIFEST = "manifest.json"
+"""A split directory's file list: ``{"files": [{"path", "bytes", "sha256"}, ...], ...}``."""
+
+
+class SplitError(ScodError):
+    """A split directory that cannot be read as its manifest describes it."""
+
+
+def read_manifest(split_dir: Path) -> dict:
+    """``split_dir/manifest.json`` checked for shape: an object whose ``files`` list holds objects with a
+    string ``path``, an integer ``bytes`` and a string ``sha256``; SplitError naming the problem otherwise."""
+    path = Path(split_dir) / MANIFEST
+    fix = "generate or download the split again"
+    if not path.is_file():
+        raise SplitError(f"{split_dir} has no {MANIFEST}; point at a split directory made by scod-bench generate "
+                         "or scod-bench download")
+    try:
+        doc = json.loads(path.read_bytes())
+    except (OSError, ValueError, RecursionError) as exc:
+        raise SplitError(f"{path} is not readable JSON ({type(exc).__name__}); {fix}") from None
+    files = doc.get("files") if isinstance(doc, dict) else None
+    if not isinstance(files, list) or not files:
+        raise SplitError(f"{path} lists no files (no non-empty 'files' array); {fix}")
+    for i, e in enumerate(files):
+        if not (isinstance(e, dict) and isinstance(e.get("path"), str) and isinstance(e.get("sha256"), str)
+                and isinstance(e.get("bytes"), int) and not isinstance(e.get("bytes"), bool)):
+            raise SplitError(f"{path}: files[{i}] is not an object with a string path, an integer bytes and a "
+                             f"string sha256; {fix}")
+    return doc
+
+
+def split_files(split_dir: Path, manifest: dict) -> list[Path]:
+    """The Parquet shards ``manifest`` lists, resolved inside ``split_dir/data/`` (a path that leaves it
+    is refused), each present, and no other ``data/*.parquet`` beside them (a reader globbing
+    ``data/*.parquet``, as ``datasets.load_dataset`` does, would read it too)."""
+    split_dir = Path(split_dir)
+    data = (split_dir / "data").resolve()
+    out = []
+    for e in manifest["files"]:
+        try:
+            p = safe_member(split_dir, e["path"])
+        except DownloadError:
+            raise SplitError(f"{split_dir}/{MANIFEST} lists '{e['path'][:200]}', outside the split directory; "
+                             "refusing this manifest (generate or download the split again)") from None
+        if p.parent != data or p.suffix != ".parquet":
+            raise SplitError(f"{split_dir}/{MANIFEST} lists '{e['path'][:200]}', not a data/*.parquet shard; "
+                             "refusing this manifest (generate or download the split again)")
+        if not p.is_file():
+            raise SplitError(f"{p} is listed in {MANIFEST} but missing; download or generate the split again")
+        out.append(p)
+    extra = sorted(set(unlisted_shards(split_dir, manifest)))
+    if extra:
+        raise SplitError(f"{split_dir}/data holds {len(extra)} shard(s) {MANIFEST} does not list "
+                         f"({', '.join(extra[:3])}); readers of data/*.parquet would read them too: remove them "
+                         "or generate the split again")
+    return out
+
+
+def unlisted_shards(split_dir: Path, manifest: dict) -> list[str]:
+    """``data/*.parquet`` paths (relative, POSIX) in ``split_dir`` that ``manifest`` does not list."""
+    listed = {PurePosixPath(e["path"]).as_posix() for e in manifest["files"]}
+    return [f"data/{p.name}" for p in sorted((Path(split_dir) / "data").glob("*.parquet"))
+            if f"data/{p.name}" not in listed]

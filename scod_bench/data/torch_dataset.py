@@ -20,6 +20,8 @@ import numpy as np
 from scod_bench.core.errors import ScodError
 from scod_bench.core.png import decode_mask, decode_rgb
 
+from .manifest import MANIFEST, read_manifest, split_files
+
 COLUMNS = ["id", "obs1", "obs2", "mask1", "mask2", "outcome"]
 
 
@@ -30,9 +32,9 @@ class SCODDataset:
         import pyarrow.parquet as pq
 
         self.directory = Path(directory)
-        files = sorted((self.directory / "data").glob("*.parquet"))
-        if not files:
+        if not (self.directory / MANIFEST).is_file() and not any((self.directory / "data").glob("*.parquet")):
             raise ScodError(f"{self.directory} has no data/*.parquet; generate or download the split first")
+        files = sorted(split_files(self.directory, read_manifest(self.directory)))  # inside the split, all listed
         tables = [pq.read_table(str(f), columns=COLUMNS, memory_map=True) for f in files]
         # one contiguous array per column and file: row access is then a scalar lookup
         self._columns = [{c: t.column(c).combine_chunks() for c in COLUMNS} for t in tables]

@@ -10,7 +10,6 @@ rows whose pixels differ are compared pixel by pixel.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,7 @@ import numpy as np
 
 from scod_bench.core.errors import ScodError
 
-from .manifest import safe_member, sha256_of
+from .manifest import DownloadError, SplitError, read_manifest, safe_member, sha256_of, unlisted_shards
 from .release import (DIGEST_GROUPS, MUST_MATCH, entry_revision, load_release, prefix_entry, release_entry,
                       shard_digests, shard_software, shard_softwares, unpack_rows)
 
@@ -27,10 +26,11 @@ PROVENANCE = ("machine",)
 """Keys of a row's ``software`` record that say where it was made, not how: they may differ from the
 release's (another CPU model) while every row's content is the release's."""
 
-EXIT = {"match": 0, "labels": 1, "pixels": 3, "content": 3}
+EXIT = {"match": 0, "labels": 1, "layout": 1, "pixels": 3, "content": 3}
 """Exit status per verdict: 0 byte-identical; 1 not the release's tuples (ids, labels, masks or the
-experiment differ, or shards are missing or unreadable); 3 the same tuples and labels, other pixels
-or other container bytes."""
+experiment differ, or shards are missing or unreadable) or a directory that its readers would read
+otherwise (``layout``: unlisted shards, a manifest that disagrees with its files or the release); 3 the
+same tuples and labels, other pixels or other container bytes."""
 
 
 @dataclass
@@ -55,7 +55,7 @@ class VerifyReport:
     version: str
     split: str
     size_name: str
-    verdict: str  # match | content | pixels | labels
+    verdict: str  # match | content | pixels | labels | layout
     shards: list[ShardCheck]
     here: dict[str, Any]  # software + renderer recorded by the split's rows
     release: dict[str, Any]  # software + renderer the release was generated with
@@ -63,6 +63,7 @@ class VerifyReport:
     generators: tuple[str | None, str | None] = (None, None)  # generator version: pinned entry, this split
     pixel_diff: dict[str, Any] | None = None  # with a reference: rows, differing pixels, max and mean |diff|
     prefix_of: tuple[str, int] | None = None  # a --size N split: (pinned size name, N), its first N rows
+    layout: list[str] = field(default_factory=list)  # how the directory reads otherwise than the release
 
     @property
     def exit_code(self) -> int:
@@ -89,11 +90,12 @@ class VerifyReport:
                     f"byte-identical; the others differ only in where they were made)",
                     f"  generated on another CPU: {_machines(self.shards)}; the release's: "
                     f"{_machine_text(self.release.get('machine'))}"]
-        head = {"labels": f"NOT the {self.version} release: {name} holds other tuples or labels",
+        head = {"layout": f"NOT a copy of the {self.version} release as its readers read it: {name}",
+                "labels": f"NOT the {self.version} release: {name} holds other tuples or labels",
                 "pixels": f"same tuples and labels as the {self.version} release, other pixels: {name}",
                 "content": f"same tuples, labels and pixels as the {self.version} release, other container "
                            f"bytes: {name}"}[self.verdict]
-        out = [head, f"  shards byte-identical: {same} of {n}"]
+        out = [head, f"  shards byte-identical: {same} of {n}", *(f"  {p}" for p in self.layout)]
         for s in self.shards:
             if s.status in ("missing", "unreadable"):
                 out.append(f"  {s.path}: {s.status}" + (f" ({s.error})" if s.error else ""))
@@ -135,7 +137,7 @@ class VerifyReport:
         return {"version": self.version, "split": self.split, "size_name": self.size_name,
                 "prefix_of": list(self.prefix_of) if self.prefix_of else None,
                 "verdict": self.verdict, "exit_code": self.exit_code, "here": self.here, "release": self.release,
-                "pixel_diff": self.pixel_diff,
+                "pixel_diff": self.pixel_diff, "layout": self.layout,
                 "shards": [vars(s) for s in self.shards]}
 
 
@@ -151,14 +153,38 @@ def _machines(shards: list[ShardCheck]) -> str:
 def _manifest(split_dir: Path) -> dict[str, Any]:
     """The split's ``manifest.json`` (version, split, size_name and files checked present)."""
     try:
-        m = json.loads((split_dir / "manifest.json").read_text())
-        missing = next((k for k in ("version", "split", "size_name", "files") if k not in m), None)
-        if missing is not None:
-            raise KeyError(missing)
-        return m
-    except (OSError, json.JSONDecodeError, KeyError) as e:
-        raise ScodError(f"{split_dir}: no readable manifest.json ({e}); give a complete split directory "
-                        "(scod-bench generate or download writes one)") from None
+        m = read_manifest(split_dir)
+    except SplitError as e:
+        raise ScodError(f"{e}; give a complete split directory (scod-bench generate or download writes one)") from None
+    missing = next((k for k in ("version", "split", "size_name") if not isinstance(m.get(k), str)), None)
+    if missing is not None:
+        raise ScodError(f"{split_dir}: manifest.json has no '{missing}'; give a complete split directory "
+                        "(scod-bench generate or download writes one)")
+    return m
+
+
+def layout_problems(split_dir: Path, m: dict[str, Any], pinned: list[dict[str, Any]] | None) -> list[str]:
+    """How ``split_dir`` reads otherwise than its manifest says: listed paths outside ``data/``, shards
+    whose bytes or sha256 differ from the manifest's (the evaluator refuses them), ``data/*.parquet``
+    the manifest does not list (globbing readers read them), and, given the release's ``pinned``
+    files, a manifest that lists other shard paths."""
+    out = []
+    for e in m["files"]:
+        try:
+            p = safe_member(split_dir, e["path"])
+        except DownloadError:
+            out.append(f"manifest.json lists '{e['path'][:200]}', outside the split directory")
+            continue
+        if p.is_file() and (p.stat().st_size != e["bytes"] or sha256_of(p) != e["sha256"]):
+            out.append(f"{e['path']}: manifest.json records {e['bytes']} bytes, sha256 {e['sha256'][:12]}…, the "
+                       "file is another (the evaluator refuses it)")
+    extra = unlisted_shards(split_dir, m)
+    if extra:
+        out.append(f"{len(extra)} shard(s) in data/ that manifest.json does not list ({', '.join(extra[:3])}); "
+                   "readers of data/*.parquet read them too: remove them")
+    if pinned is not None and sorted(e["path"] for e in m["files"]) != sorted(f["path"] for f in pinned):
+        out.append(f"manifest.json lists {len(m['files'])} shard path(s), not the release's {len(pinned)}")
+    return out
 
 
 def _check_shard(split_dir: Path, pinned: dict[str, Any]) -> ShardCheck:
@@ -278,9 +304,12 @@ def verify_split(split_dir: Path, release_file: Path | None = None, reference: P
                   if safe_member(split_dir, f["path"]).is_file()), None)
     here = (shard_software(first) if first is not None else None) or {}
     release = dict(entry.get("software", {}), renderer=entry.get("renderer", {}).get("device"))
-    report = VerifyReport(version, split, size_name, _verdict(shards, release), shards, here, release,
-                          entry_revision(entry), (entry.get("generator_version"), m.get("generator_version")),
-                          prefix_of=prefix_of)
+    layout = layout_problems(split_dir, m, entry["files"] if prefix_of is None else None)
+    verdict = _verdict(shards, release)
+    report = VerifyReport(version, split, size_name, "layout" if layout and verdict == "match" else verdict,
+                          shards, here, release, entry_revision(entry),
+                          (entry.get("generator_version"), m.get("generator_version")), prefix_of=prefix_of,
+                          layout=layout)
     if reference is not None and report.verdict == "pixels":
         report.pixel_diff = _pixel_diff(split_dir, Path(reference), shards)
     return report

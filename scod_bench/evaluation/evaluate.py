@@ -90,22 +90,31 @@ class GroundTruth:
         return np.unpackbits(self.masks[i, j], count=h * w).reshape(h, w).astype(bool)
 
 
+def _read_shard(pq, path: Path, columns: list[str]):
+    """``columns`` of one shard; EvaluationError (not a traceback) for a damaged or foreign file."""
+    import pyarrow as pa
+
+    try:
+        return pq.read_table(str(path), columns=columns)
+    except (pa.ArrowException, OSError, KeyError) as exc:
+        raise EvaluationError(f"{path} is not a readable split shard ({str(exc).splitlines()[0][:160]}); "
+                              "download or generate the split again") from None
+
+
 def load_ground_truth(directory: str | Path, verify_files: bool = True) -> GroundTruth:
     """Read labels and factors of the split in ``directory`` (layout of ``dataset_writer``)."""
     import pyarrow.parquet as pq
 
-    from scod_bench.data.manifest import sha256_of, verify_file
+    from scod_bench.data.manifest import MANIFEST, SplitError, read_manifest, sha256_of, split_files, verify_file
 
     d = Path(directory)
-    mpath = d / "manifest.json"
-    if not mpath.is_file():
-        raise EvaluationError(f"{d} has no manifest.json; point --data at a split directory made by "
-                              "scod-bench generate or scod-bench download")
-    manifest = json.loads(mpath.read_text())
-    files = [d / e["path"] for e in manifest["files"]]
+    mpath = d / MANIFEST
+    try:
+        manifest = read_manifest(d)
+        files = split_files(d, manifest)
+    except SplitError as exc:
+        raise EvaluationError(str(exc)) from None
     for path, entry in zip(files, manifest["files"]):
-        if not path.is_file():
-            raise EvaluationError(f"{path} is listed in the manifest but missing; download or generate the split again")
         if verify_files:
             problem = verify_file(path, entry)
             if problem:
@@ -116,7 +125,7 @@ def load_ground_truth(directory: str | Path, verify_files: bool = True) -> Groun
     factors: dict[str, list[str]] = {f: [] for f in FACTORS}
     shape: tuple[int, int] | None = None
     for path in files:
-        table = pq.read_table(str(path), columns=["id", "mask1", "mask2", "outcome", *FACTORS])
+        table = _read_shard(pq, path, ["id", "mask1", "mask2", "outcome", *FACTORS])
         ids += table.column("id").to_pylist()
         truth += table.column("outcome").to_pylist()
         for f in FACTORS:

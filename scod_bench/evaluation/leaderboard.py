@@ -13,6 +13,7 @@ import datetime as _dt
 import html
 import json
 import re
+import stat
 import urllib.parse
 from dataclasses import dataclass
 from pathlib import Path
@@ -150,13 +151,21 @@ def load(path: str | Path) -> dict[str, Any]:
     """The leaderboard at ``path``, validated; a schema-1 document is migrated (``migrate``) in memory."""
     p = Path(path)
     try:
-        doc = json.loads(p.read_text())
+        doc = json.loads(p.read_bytes())
     except FileNotFoundError:
         raise LeaderboardError(f"leaderboard {p} does not exist; submit once to create it or pass --leaderboard")
-    except json.JSONDecodeError as exc:
-        raise LeaderboardError(f"leaderboard {p} is not valid JSON ({exc})") from None
+    except IsADirectoryError:
+        raise LeaderboardError(f"leaderboard {p} is a directory; pass the leaderboard JSON file") from None
+    except OSError as exc:
+        raise LeaderboardError(f"leaderboard {p} cannot be read ({exc.strerror})") from None
+    except RecursionError:
+        raise LeaderboardError(f"leaderboard {p} is nested too deeply to be a leaderboard") from None
+    except ValueError as exc:  # invalid JSON, invalid UTF-8, an integer past the digit limit
+        raise LeaderboardError(f"leaderboard {p} is not valid JSON ({str(exc)[:160]})") from None
     version = doc.get("schema_version") if isinstance(doc, dict) else None
     if version == 1:
+        if not isinstance(doc.get("entries", []), list) or not all(isinstance(e, dict) for e in doc.get("entries", [])):
+            raise LeaderboardError(f"leaderboard {p}: schema 1 'entries' must be an array of objects")
         doc = migrate(doc)
     elif isinstance(version, int) and version > SCHEMA_VERSION:
         raise LeaderboardError(f"leaderboard {p} has schema_version {version}; this scod-bench reads "
@@ -258,12 +267,15 @@ def submit(sub: Submission, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = E
                                "names or free text; 'none' for a method without training)")
     if sub.track is not None and sub.track not in TRACKS:
         raise LeaderboardError(f"--track must be standard or open, got {sub.track!r}")
+    p = Path(path)
+    if p.is_file() and not p.stat().st_mode & stat.S_IWUSR:
+        raise LeaderboardError(f"leaderboard {p} is read-only (mode {stat.S_IMODE(p.stat().st_mode):o}); make it "
+                               "writable (chmod u+w) to submit to it, or pass another --leaderboard")
     report, scores = evaluate_with_scores(sub.predictions, sub.data, cfg)
     version = report["dataset"]["version"]
     track = track_of(list(sub.training_data), sub.track, version)
     entry = make_entry(sub, report, track, release_of(sub.data, version))
     validate({"schema_version": SCHEMA_VERSION, "dataset": "-", "version": "-", "entries": [entry]})
-    p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     try:
         with FileLock(str(p) + ".lock", timeout=lock_timeout_s):
@@ -281,12 +293,17 @@ def submit(sub: Submission, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = E
                     raise LeaderboardError(f"short name {short!r} is already used by {old['method']['name']!r} on "
                                            f"{p}; choose another --short-name")
             rel = f"scores/{scores_file_name(entry)}"
-            scores.write_parquet(p.parent / rel, dict(entry["dataset"], method=entry["method"]["name"],
-                                                      predictions_sha256=entry["predictions_sha256"]))
-            entry["scores"] = {"path": rel, "sha256": sha256_of(p.parent / rel)}
-            doc["entries"].append(entry)
-            validate(doc)
-            write_atomic(p, json.dumps(doc, indent=1) + "\n", fsync=True)
+            try:
+                scores.write_parquet(p.parent / rel, dict(entry["dataset"], method=entry["method"]["name"],
+                                                          predictions_sha256=entry["predictions_sha256"]))
+                entry["scores"] = {"path": rel, "sha256": sha256_of(p.parent / rel)}
+                doc["entries"].append(entry)
+                validate(doc)
+                write_atomic(p, json.dumps(doc, indent=1) + "\n", fsync=True)
+            except OSError as exc:  # no orphan scores file beside an unchanged leaderboard
+                (p.parent / rel).unlink(missing_ok=True)
+                raise LeaderboardError(f"cannot write {exc.filename or p} ({exc.strerror}); nothing was "
+                                       "submitted") from None
     except Timeout:
         raise LeaderboardError(f"could not lock {p}.lock within {lock_timeout_s:.0f} s; is another submit stuck?")
     return entry

@@ -137,6 +137,10 @@ def parse_line(text: str | bytes, line: int, shape: tuple[int, int]) -> Predicti
         obj = json.loads(text)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise PredictionError(f"line {line}: not valid JSON ({exc.msg if hasattr(exc, 'msg') else exc})") from None
+    except RecursionError:
+        raise PredictionError(f"line {line}: JSON nested too deeply (a prediction is one flat object)") from None
+    except ValueError as exc:  # e.g. an integer past Python's digit limit
+        raise PredictionError(f"line {line}: not valid JSON ({str(exc)[:120]})") from None
     if not isinstance(obj, dict):
         raise PredictionError(f"line {line}: expected a JSON object, got {type(obj).__name__}")
     tid = obj.get("id")
@@ -168,7 +172,12 @@ class PredictionReader:
 
     def __iter__(self) -> Iterator[Prediction]:
         n = 0
-        with open(self.path, "rb") as f:
+        try:
+            f = open(self.path, "rb")
+        except OSError as exc:
+            raise PredictionError(f"predictions file {self.path} cannot be read ({exc.strerror}); check its "
+                                  "permissions") from None
+        with f:
             for i, raw in enumerate(f, start=1):
                 self._hash.update(raw)
                 if not raw.strip():

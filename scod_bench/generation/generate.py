@@ -199,6 +199,25 @@ def pending_shards(req: GenerateRequest) -> list[int]:
     return [j for j in mine if not (req.out / "data" / shard_name(req.spec.name, j, req.n_shards)).exists()]
 
 
+def unreadable_shards(req: GenerateRequest) -> list[Path]:
+    """Shards under their final names that Parquet cannot open (a copy cut short, a damaged footer): with
+    no manifest to check them against, these are the ones to make again."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from .dataset_writer import shard_name
+
+    bad = []
+    for j in range(req.n_shards):
+        path = req.out / "data" / shard_name(req.spec.name, j, req.n_shards)
+        if path.is_file():
+            try:
+                pq.ParquetFile(str(path)).metadata
+            except (pa.ArrowException, OSError):
+                bad.append(path)
+    return bad
+
+
 def _check_layout(req: GenerateRequest) -> None:
     """Refuse to mix shard layouts (another size or shard size) in one directory."""
     from .dataset_writer import shard_name
@@ -251,7 +270,8 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
     Tuples are independent (fresh scene each), so workers take indices in order and the
     main process writes each shard as soon as its rows are in. When ``req.out`` already
     has this split's manifest, every shard it lists is re-hashed first and one that no
-    longer matches is deleted and generated again (``"repaired"`` in the result).
+    longer matches is deleted and generated again (``"repaired"`` in the result); without one, so is a
+    shard that Parquet cannot open.
     """
     i, n = req.shard
     if not (0 <= i < n):
@@ -260,7 +280,7 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
         raise ScodError("--workers must be >= 1")
     _check_layout(req)
     previous = previous_manifest(req)
-    repaired = stale_files(req.out, previous) if previous else []
+    repaired = stale_files(req.out, previous) if previous else unreadable_shards(req)
     for p in repaired:
         p.unlink()
     todo = pending_shards(req)
