@@ -99,7 +99,8 @@ def cpu_has_native_bf16() -> bool:
     """Whether oneDNN runs bfloat16 convolutions natively on this CPU (AVX-512 BF16 or AMX).
 
     Without it, bfloat16 autocast falls back to reference kernels: a raft-small-diff training step ran
-    at 0.2 samples/s under it against 6 in float32 on an AVX2-only AMD EPYC (2 threads, batch 8).
+    at 0.7 samples/s under it against 8.5 in float32 on an AVX2-only AMD EPYC (2 threads, batch 8,
+    ``bench/bench_models.py --bf16``).
     """
     import torch
 
