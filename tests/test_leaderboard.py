@@ -296,6 +296,32 @@ def test_compare_leaderboard_refuses_an_altered_scores_file_and_an_unknown_name(
         compare_entries(lb, "test-id", "mini", ["empty masks", "oracle"])
 
 
+def test_compare_leaderboard_refuses_entries_scored_on_other_content_of_the_split(preds, generated_split, tmp_path):
+    import shutil
+
+    from scod_bench.evaluation.leaderboard import compare_entries
+
+    other = tmp_path / "other-revision"
+    shutil.copytree(generated_split, other)
+    m = json.loads((other / "manifest.json").read_text())
+    (other / "manifest.json").write_text(json.dumps(dict(m, created="2026-01-01T00:00:00Z")))  # other content
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
+    submit(_sub(preds, other, "oracle", "gt.jsonl"), lb)
+    with pytest.raises(LeaderboardError, match="scored on different content of test-id \\(mini\\)"):
+        compare_entries(lb, "test-id", "mini", ["empty masks", "oracle"])
+
+
+def test_compare_leaderboard_finds_an_entry_by_its_short_name(preds, generated_split, tmp_path):
+    from scod_bench.evaluation.leaderboard import compare_entries
+
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)
+    long = _sub(preds, generated_split, "the oracle, a long method name needing a short one for tables", "gt.jsonl")
+    submit(dataclasses.replace(long, method=dataclasses.replace(long.method, short_name="oracle")), lb)
+    assert compare_entries(lb, "test-id", "mini", ["empty masks", "oracle"])["comparisons"]
+
+
 def test_a_significantly_better_later_entry_is_marked_and_a_copy_is_not(preds, generated_split, tmp_path):
     lb = tmp_path / "lb.json"
     submit(_sub(preds, generated_split, "empty masks", "empty.jsonl"), lb)

@@ -438,10 +438,11 @@ def entry_scores(entry: dict[str, Any], base: Path) -> TupleScores | None:
 
 
 def find_entry(doc: dict[str, Any], split: str, size_name: str, name: str) -> dict[str, Any]:
-    """The latest evaluated entry named ``name`` on (split, size name)."""
+    """The latest evaluated entry named ``name`` (its method's name or the short name the tables show) on
+    (split, size name)."""
     here = [e for e in doc["entries"] if e["kind"] == "evaluated" and e["dataset"]["split"] == split
             and str(e["dataset"]["size_name"] or e["dataset"]["size"]) == size_name]
-    named = [e for e in here if e["method"]["name"] == name]
+    named = [e for e in here if e["method"]["name"] == name] or [e for e in here if e["method"]["short_name"] == name]
     if not named:
         known = ", ".join(sorted({repr(e["method"]["name"]) for e in here})) or "none"
         raise LeaderboardError(f"no entry named {name!r} on {split} ({size_name}); entries there: {known}")
@@ -454,9 +455,17 @@ def compare_entries(path: str | Path, split: str, size_name: str, names: list[st
 
     p = Path(path)
     doc = load(p)
-    scored, dataset = [], None
+    scored, dataset, first = [], None, None
     for name in names:
         e = find_entry(doc, split, size_name, name)
+        first = first or e
+        if e["dataset"].get("manifest_sha256") != first["dataset"].get("manifest_sha256"):
+            raise LeaderboardError(
+                f"entries {first['method']['name']!r} ({first.get('release') or 'unpinned'}) and {name!r} "
+                f"({e.get('release') or 'unpinned'}) were scored on different content of {split} ({size_name}): "
+                f"manifest sha256 {str(first['dataset'].get('manifest_sha256'))[:12]}… vs "
+                f"{str(e['dataset'].get('manifest_sha256'))[:12]}…; compare entries of the same release "
+                "(resubmit the older predictions on the current split)")
         sc = entry_scores(e, p.parent)
         if sc is None:
             raise LeaderboardError(f"entry {name!r} on {split} ({size_name}) has no per-tuple scores (submitted "
@@ -472,7 +481,7 @@ MARK_RESAMPLES = 2000
 
 def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.05) -> dict[int, dict[str, Any]]:
     """Per table, each evaluated entry with per-tuple scores is compared (movable IoU, paired bootstrap)
-    with the best entry before it by date; Holm's correction over that table's comparisons. ``path``: the
+    with the best entry before it by date scored on the same split content (manifest sha256); Holm's correction over that table's comparisons. ``path``: the
     leaderboard file (its scores lie under its folder; the reproducing ``command`` names it as given).
     Returns ``{id(entry): {"vs": name, "vs_short", "delta", "ci", "p", "p_holm", "significant", "command"}}``."""
     if path is None:
@@ -490,8 +499,10 @@ def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.
                 rows.append((e, entry_scores(e, base)))
             except ScodError:  # missing or altered scores file: no mark
                 continue
-        best, made = None, []
+        bests, made = {}, []  # the best entry so far per split content (tuples of one release revision)
         for e, sc in rows:
+            content = e["dataset"].get("manifest_sha256")
+            best = bests.get(content)
             if best is not None and sc.ids == best[1].ids and e["method"]["name"] != best[0]["method"]["name"]:
                 m = paired_movable_iou(best[1], sc, cfg)
                 if m is not None:
@@ -503,7 +514,7 @@ def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.
                                                 f"\"{best[0]['method']['name']}\" \"{e['method']['name']}\""}))
             v = e["metrics"]["movable_iou"]["value"]
             if v is not None and (best is None or v > best[0]["metrics"]["movable_iou"]["value"]):
-                best = (e, sc)
+                bests[content] = (e, sc)
         for (e, mark), adj in zip(made, holm([m["p"] for _, m in made])):
             marks[id(e)] = dict(mark, p_holm=adj, significant=bool(adj < alpha and mark["delta"] > 0),
                                 comparisons=len(made))
