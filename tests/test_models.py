@@ -383,3 +383,23 @@ def test_an_unknown_selection_metric_is_refused_with_the_choices():
 
     with pytest.raises(ConfigError, match="select_on names unknown metric.*'iou'.*movable_iou"):
         make_train_config(DiffUNet, {"select_on": "iou+balanced_accuracy"})
+
+
+def test_an_interrupted_training_names_its_last_checkpoint_and_the_resume_hint(tmp_path, generated_split):
+    import os
+    import signal
+    import time
+
+    cfg, out = _config(tmp_path), tmp_path / "run"
+    proc = subprocess.Popen(_train_cmd(generated_split, out, cfg), stderr=subprocess.PIPE, text=True)
+    target = out / "checkpoints" / "step-0000002.pt"
+    deadline = time.time() + 300
+    while not target.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, err
+    assert "interrupted; last checkpoint: step" in err and "plus --resume" in err
+    resumed = subprocess.run([c for c in _train_cmd(generated_split, out, cfg) if c != "--quiet"] + ["--resume"],
+                             capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0 and f"resumed {out} at step" in resumed.stderr, resumed.stderr

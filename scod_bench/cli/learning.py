@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from scod_bench.models.tta import VIEW_SETS
@@ -18,7 +19,16 @@ def cmd_train(args) -> int:
             train_over[key] = getattr(args, key)
     req = TrainRequest(model, args.data, args.out, args.val, model_over, train_over, args.device, args.resume,
                        args.init)
-    res = train(req, progress=not args.quiet)
+    try:
+        res = train(req, progress=not args.quiet)
+    except KeyboardInterrupt:
+        from scod_bench.models.train import last_checkpoint_step
+
+        step = last_checkpoint_step(args.out)
+        saved = f"last checkpoint: step {step:,}" if step is not None else "no checkpoint yet (it restarts at step 0)"
+        print(f"scod-bench train: interrupted; {saved} in {args.out}/checkpoints; continue with the same command "
+              "plus --resume", file=sys.stderr)
+        return 130
     val = res["val"] or {}
     summary = ", ".join(f"{k} {v:.3f}" for k, v in val.items() if isinstance(v, float))
     chosen = f" (the best validation pass, step {res['selected_step']:,})" if res.get("selected_step") is not None \

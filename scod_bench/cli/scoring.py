@@ -141,7 +141,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         description="Score predictions with the standard protocol: movable-object IoU, immovable "
                                     "and free-space accuracy (95 % bootstrap CIs), confusion matrix, per-factor "
                                     "and per-size breakdowns, order-swap consistency. Needs only the core install.")
-    ev.add_argument("predictions", type=Path, help="predictions .jsonl (schema: scod_bench/schemas/predictions.schema.json)")
+    ev.add_argument("predictions", type=Path, help="predictions .jsonl (schema: scod_bench/evaluation/schemas/predictions.schema.json)")
     ev.add_argument("--data", type=Path, required=True, help="split directory (manifest.json + data/*.parquet)")
     ev.add_argument("--json", type=Path, default=None, help="also write the full report as JSON here")
     ev.add_argument("--no-verify", action="store_true", help="skip re-hashing the split's files")

@@ -285,6 +285,12 @@ def _checkpoints(out: Path) -> list[Path]:
     return sorted((out / "checkpoints").glob("step-*.pt"))
 
 
+def last_checkpoint_step(out: Path) -> int | None:
+    """The step of the run's last full checkpoint (what ``--resume`` continues from), None if none yet."""
+    last = _checkpoints(Path(out))[-1:]
+    return int(last[0].stem.split("-")[1]) if last else None
+
+
 def _log(out: Path, rec: dict[str, Any]) -> None:
     with open(out / "metrics.jsonl", "a") as f:
         f.write(json.dumps(rec) + "\n")
@@ -357,8 +363,13 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
     model.train()
     bar = tqdm(total=tcfg.steps, initial=start, unit="step", desc=f"train {req.model}", disable=not progress,
                file=sys.stderr)
+    if progress and start:
+        kept = f"; best validation so far: step {best.step:,} ({best.score:.4f})" if best.step is not None else ""
+        bar.write(f"resumed {out} at step {start:,} of {tcfg.steps:,} from {existing[-1].name}{kept}",
+                  file=sys.stderr)
     if progress and tcfg.cpu_bf16 and precision == "float32" and req.device == "cpu":
-        bar.write("cpu_bf16: this CPU has no native bfloat16 (AVX-512 BF16 or AMX); the step runs in float32")
+        bar.write("cpu_bf16: this CPU has no native bfloat16 (AVX-512 BF16 or AMX); the step runs in float32",
+                  file=sys.stderr)
     t0, seen, loss_sum, loss_n, last_loss = time.time(), 0, 0.0, 0, math.nan
     val: dict[str, Any] | None = None
 
@@ -390,7 +401,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
             score = selection_score(val, tcfg.select_on)
             improved = best.offer(done, score, val, req.model, model)
             _log(out, {"step": done, "val": val, "score": score})
-            bar.write(_val_line(done, val, score, tcfg.select_on, best, improved))
+            bar.write(_val_line(done, val, score, tcfg.select_on, best, improved), file=sys.stderr)
     bar.close()
     save_atomic(model_checkpoint(req.model, model, tcfg.steps), out / "last.pt")
     selected = best.step if best.step is not None else tcfg.steps
