@@ -577,3 +577,18 @@ def test_a_replaced_leaderboard_keeps_its_permission_bits(preds, generated_split
     lb.chmod(0o640)
     submit(_sub(preds, generated_split, name="another", file="empty.jsonl"), lb)
     assert lb.stat().st_mode & 0o777 == 0o640 and len(load(lb)["entries"]) > 1
+
+
+def test_the_main_page_shows_movable_iou_by_moved_object_size_from_the_stored_scores(preds, generated_split, tmp_path):
+    from scod_bench.evaluation.evaluate import SIZE_BIN_NAMES
+
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split), lb)  # the ground truth: IoU 1 in every bin that holds a tuple
+    md = render_markdown(load(lb), path=lb, main_size="mini")
+    table = md.split("## Movable IoU by moved-object size (mini)")[1].split("## Method details")[0]
+    assert "| method | split | " + " | ".join(SIZE_BIN_NAMES) + " |" in table
+    row = next(line for line in table.splitlines() if line.startswith("| oracle | test-id |"))
+    cells = [c.strip() for c in row.strip("|").split("|")[2:]]
+    assert all(c == "–" or c.startswith("1.000 (") for c in cells) and any(c != "–" for c in cells)
+    assert 'id="size-table"' in render_html(load(lb), lb, "mini")
+    assert "by moved-object size" not in render_markdown(load(lb), main_size="mini")  # no scores without the path

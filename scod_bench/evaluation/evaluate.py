@@ -231,6 +231,10 @@ def _size_bin(lo: float, hi: float) -> str:
     return f"{100 * lo:g}-{min(100 * hi, 100):g}%"
 
 
+SIZE_BIN_NAMES = tuple(_size_bin(lo, hi) for lo, hi in SIZE_BINS)
+"""The ``SIZE_BINS`` as the reports name them ("0-1%", ...)."""
+
+
 def moved_sizes(gt: GroundTruth) -> np.ndarray:
     """float64 (n,): mean ground-truth coverage of each moved tuple's two masks (fraction of the image);
     0 for the other tuples."""

@@ -475,6 +475,36 @@ def compare_entries(path: str | Path, split: str, size_name: str, names: list[st
     return compare_scores(list(names), scored, dataset, cfg or CompareConfig())
 
 
+def size_breakdown(rows: list[dict[str, Any]], path: Path | None) -> tuple[list[str], list[dict[str, Any]]]:
+    """Movable IoU by moved-object size (the evaluator's ``SIZE_BINS``) of each main-table row on each of
+    ``MAIN_SPLITS``, from the entries' per-tuple scores under ``path``'s folder: (bin names, one
+    ``{"row", "splits": {split: [(iou or None, n), ...]}}`` per row that has scores). Empty without ``path``."""
+    from .evaluate import SIZE_BIN_NAMES, size_bins
+
+    names = list(SIZE_BIN_NAMES)
+    if path is None:
+        return names, []
+    out = []
+    for row in rows:
+        splits = {}
+        for split in MAIN_SPLITS:
+            e = row["entries"].get(split)
+            try:
+                sc = entry_scores(e, Path(path).parent) if e is not None and e["kind"] == "evaluated" else None
+            except ScodError:
+                sc = None
+            if sc is not None:
+                splits[split] = [(float(sc.pair_iou[m].mean()) if m.any() else None, int(m.sum()))
+                                 for _, m in size_bins(sc.moved_size, sc.truth)]
+        if splits:
+            out.append({"row": row, "splits": splits})
+    return names, out
+
+
+SIZE_NOTE = ("Movable IoU of the moved tuples whose true masks cover that share of the image (mean of the two "
+             "masks), tuples in parentheses; from the entries' per-tuple scores.")
+
+
 MARK_RESAMPLES = 2000
 """Paired-bootstrap resamples behind the rendered significance marks (fixed seed: the marks are reproducible)."""
 
@@ -722,7 +752,7 @@ INTRO = ("**standard** track: trained only on the release's official training sp
          "section Tracks).")
 
 
-def _md_main(doc: dict[str, Any], sort: str, main_size: str) -> str:
+def _md_main(doc: dict[str, Any], sort: str, main_size: str, path: Path | None = None) -> str:
     methods = _methods(doc, main_size)
     rows = _row_order(main_table(doc, main_size), sort)
     refs = _reference_rows(doc)
@@ -760,6 +790,15 @@ def _md_main(doc: dict[str, Any], sort: str, main_size: str) -> str:
         info, latest = methods[row["name"]], row["latest"]
         out.append(f"| [{_md_text(latest['method']['short_name'])}](#{info['anchor']}) | {latest['track']} | "
                    + " | ".join(cells(row, others)) + " |")
+    bins, by_size = size_breakdown(rows, path)
+    if by_size:
+        out += ["", f"## Movable IoU by moved-object size ({_md_text(main_size)})", "", SIZE_NOTE, "",
+                "| method | split | " + " | ".join(bins) + " |", "|---|---|" + "---|" * len(bins)]
+        for r in by_size:
+            latest = r["row"]["latest"]
+            for split, cells in r["splits"].items():
+                out.append(f"| {_md_text(latest['method']['short_name'])} | {split} | "
+                           + " | ".join("–" if v is None else f"{v:.3f} ({n})" for v, n in cells) + " |")
     out += ["", "## Method details", ""]
     for row in rows:
         out += _md_details(methods[row["name"]], [row["entries"][s] for s in SPLIT_ORDER if s in row["entries"]])
@@ -858,7 +897,7 @@ def render_markdown(doc: dict[str, Any], sort: str = "movable_iou", path: Path |
     ``path``, the leaderboard file with its ``scores/`` beside it, entries significantly better than the best
     before them are marked ▲ and their comparison is listed under the table)."""
     _check(sort, page)
-    return _md_main(doc, sort, main_size) if page == "main" else _md_ablations(doc, sort, path, main_size)
+    return _md_main(doc, sort, main_size, path) if page == "main" else _md_ablations(doc, sort, path, main_size)
 
 
 _SORT_JS = """
@@ -1063,7 +1102,19 @@ def render_html(doc: dict[str, Any], path: Path | None = None, main_size: str = 
     for row in rows:
         parts.append(f'<tr class="evaluated" data-method="{esc(row["name"])}">{name_cell(row)}'
                      f"<td>{esc(row['latest']['track'])}</td>" + "".join(cell(row, s, m) for s, m in others) + "</tr>")
-    parts.append('</tbody></table><h2 id="details">Method details</h2>')
+    parts.append("</tbody></table>")
+    bins, by_size = size_breakdown(rows, path)
+    if by_size:
+        parts.append(f'<h2 id="by-size">Movable IoU by moved-object size ({esc(main_size)})</h2><p>{esc(SIZE_NOTE)}</p>'
+                     '<table id="size-table"><thead><tr><th>method</th><th>split</th>'
+                     + "".join(f"<th>{esc(b)}</th>" for b in bins) + "</tr></thead><tbody>")
+        for r in by_size:
+            for split, cells in r["splits"].items():
+                parts.append(f"<tr><td>{esc(r['row']['latest']['method']['short_name'])}</td><td>{esc(split)}</td>"
+                             + "".join("<td>–</td>" if v is None else f"<td>{v:.3f} ({n})</td>" for v, n in cells)
+                             + "</tr>")
+        parts.append("</tbody></table>")
+    parts.append('<h2 id="details">Method details</h2>')
     for row in rows:
         shown = [row["entries"][s] for s in SPLIT_ORDER if s in row["entries"]]
         parts.append(_html_details(methods[row["name"]], shown))
