@@ -48,3 +48,35 @@ def test_the_template_refuses_a_bad_name_and_never_overwrites(tmp_path):
     write_template("my-net", tmp_path)
     with pytest.raises(ConfigError, match="already exist"):
         write_template("my-net", tmp_path)
+
+
+def test_a_config_may_name_its_file_model_relative_to_itself_and_agree_with_model(tmp_path):
+    from scod_bench.models.train import config_model
+
+    write_template("tiny-net", tmp_path / "tiny")
+    cfg = tmp_path / "tiny" / "tiny_net.json"
+    cfg.write_text(json.dumps(dict(json.loads(cfg.read_text()), model_name="tiny_net.py:TinyNet")))
+    named = config_model(cfg, None)
+    assert Path(named.rpartition(":")[0]).resolve() == (tmp_path / "tiny" / "tiny_net.py").resolve()
+    assert config_model(cfg, f"{tmp_path}/tiny/../tiny/tiny_net.py:TinyNet")  # the same file, spelt otherwise
+    recipe = REPO / "baselines" / "configs" / "raft-small-diff-mix.json"
+    with pytest.raises(ConfigError, match="set the config's model_name to"):
+        config_model(recipe, f"{tmp_path}/tiny/tiny_net.py:TinyNet")
+
+
+def test_a_checkpoint_of_a_moved_model_file_loads_with_model_pointing_where_it_is_now(tmp_path, generated_split):
+    import shutil
+
+    from scod_bench.models.checkpoint import load_model
+
+    write_template("tiny-net", tmp_path / "tiny")
+    cfg = json.loads((tmp_path / "tiny" / "tiny_net.json").read_text())
+    cfg["train"].update(steps=1, batch_size=2, val_every=0, threads=1)
+    (tmp_path / "tiny" / "tiny_net.json").write_text(json.dumps(cfg))
+    _cli("train", "--model", f"{tmp_path / 'tiny' / 'tiny_net.py'}:TinyNet", "--config", tmp_path / "tiny" / "tiny_net.json",
+         "--data", generated_split, "--out", tmp_path / "run", "--quiet")
+    shutil.move(tmp_path / "tiny", tmp_path / "moved")
+    with pytest.raises(ConfigError, match="is not there any more; pass --model PATH/TO/FILE.py:TinyNet"):
+        load_model(None, tmp_path / "run" / "model.pt")
+    model, _ = load_model(f"{tmp_path / 'moved' / 'tiny_net.py'}:TinyNet", tmp_path / "run" / "model.pt")
+    assert sum(p.numel() for p in model.parameters()) > 0

@@ -58,9 +58,15 @@ def load_model(name: str | None, checkpoint: str | Path | None, overrides: dict[
             raise ConfigError("give --model NAME, --checkpoint CKPT or both")
         return build_model(name, overrides), name
     ckpt = load_checkpoint(checkpoint)
-    if name is not None and name != ckpt["model"]:
-        raise ConfigError(f"checkpoint {checkpoint} is for model {ckpt['model']!r}, not --model {name!r}")
-    model = build_model(ckpt["model"], {**ckpt["model_config"], **(overrides or {})})
+    stored = ckpt["model"]
+    moved = name is not None and ".py:" in name and ".py:" in stored and name.rpartition(":")[2] == stored.rpartition(":")[2]
+    if name is not None and name != stored and not moved:
+        raise ConfigError(f"checkpoint {checkpoint} is for model {stored!r}, not --model {name!r}")
+    if name is None and ".py:" in stored and not Path(stored.rpartition(":")[0]).is_file():
+        raise ConfigError(f"checkpoint {checkpoint} holds a {stored.rpartition(':')[2]} from "
+                          f"{stored.rpartition(':')[0]}, which is not there any more; pass --model "
+                          f"PATH/TO/FILE.py:{stored.rpartition(':')[2]} where the file is now")
+    model = build_model(name if moved else stored, {**ckpt["model_config"], **(overrides or {})})
     model.load_state_dict(ckpt["state_dict"])
     if ckpt.get("postprocess"):  # fitted by scod-bench calibrate; predict applies it
         from .calibrate import MaskCleanup

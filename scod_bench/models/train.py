@@ -149,14 +149,31 @@ def read_config_file(path: Path | None) -> tuple[dict[str, Any], dict[str, Any]]
 
 
 def config_model(path: Path | None, model: str | None) -> str:
-    """The model a run trains: ``model`` (``--model``) or the config's ``model_name``; they must agree."""
+    """The model a run trains: ``--model`` or the config's ``model_name``; they must agree. A ``model_name``
+    of the form ``FILE.py:Class`` is read relative to the config file's folder."""
     named = _read_config_doc(path).get("model_name") if path is not None else None
+    if isinstance(named, str) and is_file_model(named) and not Path(named.rpartition(":")[0]).is_absolute():
+        named = str(Path(path).parent / named)
     if model is None and named is None:
         raise ConfigError("no model to train: pass --model NAME or a --config that names its 'model_name'")
-    if model is not None and named is not None and model != named:
-        raise ConfigError(f"--model {model} but --config {path} is a recipe for {named}; drop --model or "
-                          "pick the config of that model")
+    if model is not None and named is not None and not same_model(model, str(named)):
+        hint = (f"for your model, set the config's model_name to {model!r} (or delete it) and its 'model' section "
+                "to your Config's fields" if is_file_model(model) else "drop --model or pick the config of that model")
+        raise ConfigError(f"--model {model} but --config {path} is a recipe for {named}; {hint}")
     return model if model is not None else str(named)
+
+
+def is_file_model(name: str) -> bool:
+    """Whether ``name`` is a ``FILE.py:Class`` model rather than a registered name."""
+    return ".py:" in name
+
+
+def same_model(a: str, b: str) -> bool:
+    """Registered names equal, or two ``FILE.py:Class`` specs naming the same file and class."""
+    if is_file_model(a) and is_file_model(b):
+        (fa, _, ca), (fb, _, cb) = a.rpartition(":"), b.rpartition(":")
+        return ca == cb and Path(fa).resolve() == Path(fb).resolve()
+    return a == b
 
 
 def make_train_config(model_cls: type, overrides: dict[str, Any]) -> TrainConfig:
