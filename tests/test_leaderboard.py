@@ -592,3 +592,11 @@ def test_the_main_page_shows_movable_iou_by_moved_object_size_from_the_stored_sc
     assert all(c == "–" or c.startswith("1.000 (") for c in cells) and any(c != "–" for c in cells)
     assert 'id="size-table"' in render_html(load(lb), lb, "mini")
     assert "by moved-object size" not in render_markdown(load(lb), main_size="mini")  # no scores without the path
+
+
+def test_cli_submit_without_a_leaderboard_creates_none_where_there_is_none(preds, generated_split, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "submit", str(preds / "gt.jsonl"), "--data",
+                        str(generated_split), "--name", "oracle", "--training-data", "train"], capture_output=True,
+                       text=True, timeout=120, cwd=tmp_path)
+    assert r.returncode == 2 and "no --leaderboard given and there is no leaderboard/leaderboard.json here" in r.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -34,6 +34,11 @@ def _training_data(text: str) -> tuple[str, ...]:
 def cmd_submit(args) -> int:
     from scod_bench.evaluation.leaderboard import Method, Submission, backfill_scores, format_metric, submit
 
+    if args.leaderboard is None:
+        args.leaderboard = Path("leaderboard/leaderboard.json")
+        if not args.leaderboard.is_file():
+            raise ScodError(f"no --leaderboard given and there is no {args.leaderboard} here; pass --leaderboard "
+                            "PATH (a new file there starts with the paper's rows)")
     if args.backfill:
         for e in backfill_scores(args.predictions, args.data, args.leaderboard):
             print(f"per-tuple scores attached to {e['method']['name']!r} on {e['dataset']['split']} "
@@ -130,7 +135,12 @@ def cmd_retire(args) -> int:
     return 0
 
 
-def _add_leaderboard_arg(p: argparse.ArgumentParser) -> None:
+def _add_leaderboard_arg(p: argparse.ArgumentParser, creates: bool = False) -> None:
+    if creates:  # submit: a new file only where it is asked for
+        p.add_argument("--leaderboard", type=Path, default=None,
+                       help="leaderboard JSON, created (with the paper's rows) if missing (default: an existing "
+                            "leaderboard/leaderboard.json)")
+        return
     p.add_argument("--leaderboard", type=Path, default=Path("leaderboard/leaderboard.json"),
                    help="leaderboard JSON (default: leaderboard/leaderboard.json)")
 
@@ -195,7 +205,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="name in tables and charts, at most 40 characters (default: --name if that short)")
     sm.add_argument("--ablation", action="store_true",
                     help="a variant or training stage of a method: listed with the ablations, not in the main table")
-    _add_leaderboard_arg(sm)
+    _add_leaderboard_arg(sm, creates=True)
     sm.set_defaults(func=cmd_submit)
 
     rt = sub.add_parser("retire", help="flag the entries of a checkpoint leaving the tree as ablations and say "
