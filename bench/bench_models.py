@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scod_bench.models import build_model, list_models  # noqa: E402
 from scod_bench.models.base import final_logits  # noqa: E402
-from scod_bench.models.checkpoint import autocast_for  # noqa: E402
+from scod_bench.models.device import autocast_for  # noqa: E402
 
 
 class Reference(nn.Module):

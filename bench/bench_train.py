@@ -117,7 +117,7 @@ def reference_gflops() -> float:
 def machine() -> str:
     import torch
 
-    from scod_bench.models.checkpoint import cpu_has_native_bf16
+    from scod_bench.models.device import cpu_has_native_bf16
 
     cpu = platform.processor() or platform.machine()
     try:
@@ -143,7 +143,7 @@ def step_profile(cfg: Path) -> dict:
     from torch.utils.flop_counter import FlopCounterMode
 
     from scod_bench.models import build_model, make_config, resolve
-    from scod_bench.models.checkpoint import flush_denormals
+    from scod_bench.models.device import flush_denormals
     from scod_bench.models.train import make_optimizer, make_train_config
 
     doc = json.loads(cfg.read_text())

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scod_bench.models.calibrate import MaskCleanup
+from scod_bench.models.postprocess import MaskCleanup
 
 CKPT = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints" / "diff-unet-small-outcome-mix.pt"
 

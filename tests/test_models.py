@@ -237,7 +237,7 @@ def test_resume_accepts_a_run_whose_config_holds_tuples(tmp_path, generated_spli
 
 
 def test_cpu_bf16_autocast_computes_matmuls_in_bfloat16():
-    from scod_bench.models.checkpoint import autocast_for
+    from scod_bench.models.device import autocast_for
 
     with autocast_for("cpu", cpu_bf16=True):
         assert torch.mm(torch.ones(2, 2), torch.ones(2, 2)).dtype == torch.bfloat16
@@ -246,7 +246,7 @@ def test_cpu_bf16_autocast_computes_matmuls_in_bfloat16():
 
 
 def test_cpu_bf16_runs_the_step_in_bfloat16_only_on_a_cpu_with_native_bfloat16(tmp_path, generated_split):
-    from scod_bench.models.checkpoint import cpu_has_native_bf16
+    from scod_bench.models.device import cpu_has_native_bf16
 
     weights, precision = {}, {}
     for flag in (False, True):

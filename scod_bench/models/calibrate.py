@@ -17,45 +17,26 @@ from __future__ import annotations
 
 import dataclasses
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .checkpoint import load_checkpoint, load_model, save_atomic
+from .device import flush_denormals
+from .postprocess import MaskCleanup
+from .predict import pair_batches
+from .tta import PASSES, VIEW_SETS, TestTimeViews, average, probabilities, view_probabilities
 
 THRESHOLDS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 MIN_AREAS = (0, 4, 8, 16, 32, 64, 96, 128, 192)
 """The grid searched on ``val`` (probability threshold x minimum component area in pixels)."""
 
 
-@dataclass(frozen=True)
-class MaskCleanup:
-    """``probability > threshold``, then connected components (8-connectivity) below ``min_area`` px removed."""
-
-    threshold: float = 0.5
-    min_area: int = 0
-
-    def apply(self, probs: np.ndarray) -> np.ndarray:
-        """(..., H, W) float probabilities -> (..., H, W) bool masks."""
-        import cv2
-
-        masks = probs > self.threshold
-        if self.min_area <= 1:
-            return masks
-        flat = masks.reshape(-1, *masks.shape[-2:])
-        for k in range(len(flat)):
-            n, labels, stats, _ = cv2.connectedComponentsWithStats(flat[k].astype(np.uint8), connectivity=8)
-            small = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] < self.min_area) + 1
-            if len(small):
-                flat[k][np.isin(labels, small)] = False
-        return flat.reshape(masks.shape)
-
-
 def _batches(model, data: Path, device: str):
     """``predict.pair_batches`` over the split in ``data``, with ``model`` moved to ``device`` in eval mode."""
     from scod_bench.data.torch_dataset import SCODDataset
 
-    from .predict import pair_batches
 
     model.to(device).eval()
     return pair_batches(SCODDataset(data), device)
@@ -65,7 +46,6 @@ def _probabilities(model, data: Path, device: str) -> tuple[list[str], np.ndarra
     """ids and float32 (n, 2, H, W) sigmoid probabilities of ``model`` (over its test-time views) on ``data``."""
     import torch
 
-    from .tta import probabilities
 
     ids, out = [], []
     with torch.no_grad():
@@ -82,7 +62,6 @@ def fit_views(model, val: Path, device: str = "cpu") -> tuple[Any, dict[str, dic
     The objective is ``calibrate``'s; on a tie the view set with fewer passes wins (``VIEW_SETS`` order)."""
     import torch
 
-    from .tta import PASSES, VIEW_SETS, TestTimeViews, average, view_probabilities
 
     sets = [TestTimeViews.parse(n) for n in VIEW_SETS]
     cleanup = getattr(model, "postprocess", None) or MaskCleanup()
@@ -135,7 +114,6 @@ def fit_cleanup(model, val: Path, device: str = "cpu") -> tuple[MaskCleanup, dic
 
 def calibrate_checkpoint(checkpoint: Path, val: Path, out: Path, device: str = "cpu") -> dict[str, Any]:
     """Fit the cleanup of ``checkpoint``'s model on ``val`` and write ``out`` (same weights + ``postprocess``)."""
-    from .checkpoint import flush_denormals, load_checkpoint, load_model, save_atomic
 
     model, name = load_model(None, checkpoint)
     with flush_denormals(device == "cpu"):
@@ -149,7 +127,6 @@ def calibrate_checkpoint(checkpoint: Path, val: Path, out: Path, device: str = "
 
 def choose_views(checkpoint: Path, val: Path, out: Path, device: str = "cpu") -> dict[str, Any]:
     """Pick the test-time views of ``checkpoint``'s model on ``val`` and write ``out`` (same weights + ``"tta"``)."""
-    from .checkpoint import flush_denormals, load_checkpoint, load_model, save_atomic
 
     model, name = load_model(None, checkpoint)
     with flush_denormals(device == "cpu"):

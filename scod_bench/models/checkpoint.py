@@ -1,4 +1,4 @@
-"""Checkpoints and run-time helpers shared by training, prediction and the tools (torch, no simulator).
+"""Checkpoints shared by training, prediction and the tools (torch, no simulator).
 
 A portable checkpoint is a dict ``{"format", "model", "model_config", "state_dict", "step"}``
 of tensors and primitives, loaded with ``torch.load(..., weights_only=True)``.
@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from scod_bench.core.errors import ConfigError, ScodError
+
+from .postprocess import MaskCleanup
+from .tta import TestTimeViews
 
 CHECKPOINT_FORMAT = "scod-bench-checkpoint-1"
 
@@ -69,62 +69,7 @@ def load_model(name: str | None, checkpoint: str | Path | None, overrides: dict[
     model = build_model(name if moved else stored, {**ckpt["model_config"], **(overrides or {})})
     model.load_state_dict(ckpt["state_dict"])
     if ckpt.get("postprocess"):  # fitted by scod-bench calibrate; predict applies it
-        from .calibrate import MaskCleanup
-
         model.postprocess = MaskCleanup(**ckpt["postprocess"])
     if ckpt.get("tta"):  # test-time views chosen by scod-bench calibrate --fit views; predict averages them
-        from .tta import TestTimeViews
-
         model.tta = TestTimeViews(**ckpt["tta"])
     return model, ckpt["model"]
-
-
-@contextmanager
-def flush_denormals(enabled: bool):
-    """Flush subnormal floats to zero inside the block (CPU), restoring IEEE behaviour after it.
-
-    Trained RAFT weights drive activations into subnormal floats, which made CPU steps 1.6-1.8x
-    slower (measured on raft-small at step 200). The processor flag is global: it must not leak
-    into the caller (libraries such as hypothesis refuse to run with it set).
-    """
-    import torch
-
-    if not enabled:
-        yield
-        return
-    for t in (np.float32, np.float64):  # numpy caches these; computed under the flag they warn
-        np.finfo(t).smallest_subnormal
-    torch.set_flush_denormal(True)
-    try:
-        yield
-    finally:
-        torch.set_flush_denormal(False)
-
-
-def cpu_has_native_bf16() -> bool:
-    """Whether oneDNN runs bfloat16 convolutions natively on this CPU (AVX-512 BF16 or AMX).
-
-    Without it, bfloat16 autocast falls back to reference kernels: a raft-small-diff training step ran
-    at 0.7 samples/s under it against 8.5 in float32 on an AVX2-only AMD EPYC (2 threads, batch 8,
-    ``bench/bench_models.py --bf16``).
-    """
-    import torch
-
-    try:
-        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
-    except (AttributeError, RuntimeError):
-        return False
-
-
-def autocast_for(device, bf16: bool = True, cpu_bf16: bool = False):
-    """bfloat16 autocast on a CUDA device when ``bf16``, on the CPU when ``cpu_bf16``; else a no-op context
-    (float32)."""
-    import contextlib
-
-    import torch
-
-    if bf16 and str(device).startswith("cuda"):
-        return torch.autocast("cuda", dtype=torch.bfloat16)
-    if cpu_bf16 and str(device) == "cpu":
-        return torch.autocast("cpu", dtype=torch.bfloat16)
-    return contextlib.nullcontext()

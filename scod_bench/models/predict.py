@@ -19,6 +19,10 @@ from typing import Any
 from scod_bench.core.errors import ConfigError
 from scod_bench.evaluation.predictions import PredictionWriter
 
+from .checkpoint import load_model
+from .device import flush_denormals
+from .tta import TestTimeViews, probabilities, views_of
+
 
 @dataclass(frozen=True)
 class PredictRequest:
@@ -37,7 +41,6 @@ class PredictRequest:
 def predict_masks(model, a, b):
     """B x 2 x H x W bool numpy masks: sigmoid(final logits) > 0.5 for inputs (a, b), averaged over the
     model's test-time views (``tta``), or its fitted ``postprocess`` (``calibrate.MaskCleanup``)."""
-    from .tta import probabilities
 
     probs = probabilities(model, a, b)
     cleanup = getattr(model, "postprocess", None)
@@ -82,8 +85,6 @@ def write_predictions(model, data: Path, out: Path, device: str = "cpu", batch_s
 def predict(req: PredictRequest, progress: bool = True) -> dict[str, Any]:
     import torch
 
-    from .checkpoint import flush_denormals, load_model
-    from .tta import TestTimeViews, views_of
 
     if req.threads:
         torch.set_num_threads(req.threads)

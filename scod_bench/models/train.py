@@ -40,8 +40,9 @@ import numpy as np
 
 from scod_bench.core.errors import ConfigError, ScodError
 
-from .checkpoint import (CHECKPOINT_FORMAT, autocast_for, cpu_has_native_bf16, flush_denormals, model_checkpoint,
-                         save_atomic)
+from .checkpoint import CHECKPOINT_FORMAT, load_checkpoint, model_checkpoint, save_atomic
+from .device import autocast_for, cpu_has_native_bf16, flush_denormals
+from .predict import write_predictions
 
 
 SELECTABLE_METRICS = ("movable_iou", "immovable_accuracy", "free_space_accuracy", "moved_accuracy", "accuracy",
@@ -253,8 +254,6 @@ def validate(model, val_dir: Path, device: str, batch: int) -> dict[str, Any]:
     """Evaluator metrics of ``model`` on a split (values only)."""
     from scod_bench.evaluation.evaluate import EvalConfig, evaluate
 
-    from .predict import write_predictions
-
     with tempfile.TemporaryDirectory() as tmp:
         preds = Path(tmp) / "val.jsonl"
         write_predictions(model, val_dir, preds, device=device, batch_size=batch, progress=False)
@@ -277,8 +276,6 @@ def step_precision(device: str, tcfg: TrainConfig) -> str:
 
 def _load_init(req: TrainRequest, model) -> None:
     """Copy the weights of ``req.init`` into ``model``; refuse another model or config."""
-    from .checkpoint import load_checkpoint
-
     ckpt = load_checkpoint(req.init)
     if ckpt["model"] != req.model or ckpt["model_config"] != dataclasses.asdict(model.cfg):
         raise ConfigError(f"--init {req.init} holds {ckpt['model']} with config {ckpt['model_config']}; this run "
@@ -463,8 +460,6 @@ class _Best:
     @classmethod
     def resume(cls, out: Path, step: int) -> "_Best":
         """The best pass of a resumed run up to ``step`` (a later one is made again, identically)."""
-        from .checkpoint import load_checkpoint
-
         path = out / "best.pt"
         if not path.exists():
             return cls(out)

@@ -71,7 +71,7 @@ def view_probabilities(model, a, b, keys=PASSES) -> dict[str, object]:
     import torch
 
     from .base import final_logits
-    from .checkpoint import autocast_for
+    from .device import autocast_for
 
     def probs(x, y):
         with autocast_for(x.device):

@@ -250,7 +250,7 @@ class Demo:
         return self.out / "predictions" / b.model / f"{split}.jsonl"
 
     def predict(self, b: Baseline, split: str) -> bool:
-        from scod_bench.models.checkpoint import flush_denormals
+        from scod_bench.models.device import flush_denormals
         from scod_bench.models.predict import write_predictions
 
         out = self._pred_path(b, split)
