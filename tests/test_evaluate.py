@@ -129,8 +129,8 @@ def _bad_cases(gt):
     full = encode(np.zeros((64, 64), bool))
     return {
         "missing": (lambda ls: ls[:-1], f"1 of {len(gt.ids)} ids have no prediction"),
-        "unknown": (lambda ls: ls + [ls[0].replace(gt.ids[0], "v1/test-id/999999")], "unknown id v1/test-id/999999"),
-        "duplicate": (lambda ls: ls + [ls[1]], f"duplicate id {gt.ids[1]} \\(first on line 2\\)"),
+        "unknown": (lambda ls: ls + [ls[0].replace(gt.ids[0], "v1/test-id/999999")], "unknown id 'v1/test-id/999999'"),
+        "duplicate": (lambda ls: ls + [ls[1]], f"duplicate id '{gt.ids[1]}' \\(first on line 2\\)"),
         "wrong-size": (lambda ls: [ls[0].split('"mask1"')[0] + '"mask1":' + json.dumps(full) + ',"mask2"'
                                    + ls[0].split('"mask2"')[1]] + ls[1:], "line 1 .*mask1: RLE size 64x64"),
         "malformed": (lambda ls: [ls[0].replace('"counts":"', '"counts":"~~', 1)] + ls[1:],
@@ -239,3 +239,13 @@ def test_evaluate_json_into_a_directory_is_refused_before_scoring(generated_spli
                         "--data", str(generated_split), "--json", str(out)], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 2 and "is a directory; give the path of a file to write" in r.stderr and not r.stdout
+
+
+@pytest.mark.parametrize("tid", ["x" * 10_000_000, "v1/test-id/\x00\n\x1b[31mred"])
+def test_an_echoed_id_is_quoted_and_cut_to_one_short_line(generated_split, tmp_path, tid):
+    preds = tmp_path / "p.jsonl"
+    preds.write_text(json.dumps({"id": tid, "mask1": {}, "mask2": {}}) + "\n")
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "evaluate", str(preds), "--data", str(generated_split)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and len(r.stderr) < 400, r.stderr[:300]
+    assert "\x1b" not in r.stderr and "\x00" not in r.stderr

@@ -1,6 +1,7 @@
 """The rendered leaderboard page in a real headless browser (Debian's chromium + chromedriver, installed by
 scripts/setup.sh), served over HTTP on 127.0.0.1: sort a column by clicking it, jump with the selector, whole
-chart labels, the paper's reference lines, no ablation in the main table."""
+chart labels, the paper's reference lines, no ablation in the main table, and no script of a hostile entry
+runs."""
 
 from __future__ import annotations
 
@@ -127,3 +128,32 @@ def test_no_ablation_entry_appears_in_the_main_table(browser, page_url):
     names = [r.get_attribute("data-method") for r in rows]
     assert len(names) == 5 and not set(names) & ablations
     assert len(browser.find_elements(By.CSS_SELECTOR, "#main-table tbody tr.reported")) == 2
+
+
+def test_a_page_made_from_hostile_entries_runs_no_script_of_theirs(browser, tmp_path):
+    import copy
+
+    from selenium.webdriver.common.by import By
+
+    from scod_bench.evaluation.leaderboard import render_html
+
+    doc = copy.deepcopy(_doc())
+    hostile = next(e for e in doc["entries"] if e["kind"] == "evaluated" and not e["ablation"])
+    hostile["method"].update(name='<img src=x onerror="window.__pwned=1">', short_name="[click](javascript:x)",
+                             url="javascript:window.__pwned=1", description="<script>window.__pwned=1</script>")
+    hostile["notes"] = '<svg onload="window.__pwned=1"></svg>'
+    (tmp_path / "index.html").write_text(render_html(doc))
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(tmp_path))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        browser.get(f"http://127.0.0.1:{server.server_address[1]}/index.html")
+        for d in browser.find_elements(By.TAG_NAME, "details"):  # open every details section
+            browser.execute_script("arguments[0].open = true", d)
+        assert browser.execute_script("return window.__pwned === undefined")
+        hrefs = [a.get_attribute("href") or "" for a in browser.find_elements(By.TAG_NAME, "a")]
+        assert hrefs and not any(h.lower().startswith("javascript:") for h in hrefs)
+        csp = browser.find_element(By.CSS_SELECTOR, 'meta[http-equiv="Content-Security-Policy"]')
+        assert "script-src 'sha256-" in csp.get_attribute("content")  # the page's own script only (sorting tests)
+    finally:
+        server.shutdown()

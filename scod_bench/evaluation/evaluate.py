@@ -36,7 +36,7 @@ from .metrics import (
     coverage,
     iou,
 )
-from .predictions import PredictionError, PredictionReader
+from .predictions import PredictionError, PredictionReader, shown
 from .tuple_scores import FACTOR_COLUMNS, TupleScores
 
 PROTOCOL = "scod-eval-1"
@@ -177,11 +177,11 @@ def score_predictions(path: str | Path, gt: GroundTruth, cfg: EvalConfig) -> tup
         i = gt.index.get(p.id)
         if i is None:
             if not p.id.startswith(gt.prefix):
-                raise EvaluationError(f"line {p.line}: id {p.id} is not from {gt.prefix.rstrip('/')} (the split in "
+                raise EvaluationError(f"line {p.line}: id {shown(p.id)} is not from {gt.prefix.rstrip('/')} (the split in "
                                       f"{gt.directory}); wrong split or dataset version for --data")
-            raise EvaluationError(f"line {p.line}: unknown id {p.id} (not in {gt.directory})")
+            raise EvaluationError(f"line {p.line}: unknown id {shown(p.id)} (not in {gt.directory})")
         if s.line[i]:
-            raise EvaluationError(f"line {p.line}: duplicate id {p.id} (first on line {s.line[i]})")
+            raise EvaluationError(f"line {p.line}: duplicate id {shown(p.id)} (first on line {s.line[i]})")
         s.line[i] = p.line
         g1, g2 = gt.mask(i, 0), gt.mask(i, 1)
         s.pred[i] = _outcome(p.pair, cfg.rule)

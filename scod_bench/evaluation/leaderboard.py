@@ -9,7 +9,9 @@ the tree as ablations and records in their notes its sha256 and the commit that 
 
 from __future__ import annotations
 
+import base64
 import datetime as _dt
+import hashlib
 import html
 import json
 import re
@@ -1028,6 +1030,15 @@ def _html_details(info: dict[str, Any], entries: list[dict[str, Any]]) -> str:
     return "".join(parts) + "</details>"
 
 
+def _csp_meta(script: str) -> str:
+    """A Content-Security-Policy that lets the page's own inline ``script`` run (by its sha256) and nothing
+    else: no other script, handler or ``javascript:`` URL, no external resource, no form, no base."""
+    digest = base64.b64encode(hashlib.sha256(script.encode()).digest()).decode()
+    return ('<meta http-equiv="Content-Security-Policy" content="default-src \'none\'; '
+            f"script-src 'sha256-{digest}'; style-src 'unsafe-inline'; img-src data:; base-uri 'none'; "
+            "form-action 'none'\">")
+
+
 def render_html(doc: dict[str, Any], path: Path | None = None, main_size: str = "full",
                 sort: str = "movable_iou") -> str:
     """Static page, no external resources; every text value escaped. First the main table (one row per method
@@ -1056,7 +1067,8 @@ def render_html(doc: dict[str, Any], path: Path | None = None, main_size: str = 
         return f'<td title="{esc(m["name"])}"><a href="#{info["anchor"]}">{esc(m["short_name"])}</a></td>'
 
     options = "".join(f'<option value="{_anchor(t)}">{esc(t)}</option>' for t in tables)
-    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+    script = _SORT_JS + _SELECT_JS
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">', _csp_meta(script),
              f"<title>scod-bench leaderboard {esc(doc['version'])}</title>",
              "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;margin-bottom:1em}"
              "td,th{border:1px solid #ccc;padding:4px 8px}th[data-col]{cursor:pointer}"
@@ -1161,7 +1173,7 @@ def render_html(doc: dict[str, Any], path: Path | None = None, main_size: str = 
                      + "</section>")
     parts.append('<h2 id="other-methods">Methods outside the main table</h2>')
     parts += [_html_details(info, []) for info in methods.values() if not info["main"]]
-    parts += [f"<script>{_SORT_JS}{_SELECT_JS}</script>", "</body></html>"]
+    parts += [f"<script>{script}</script>", "</body></html>"]
     return "\n".join(parts) + "\n"
 
 

@@ -131,6 +131,13 @@ def _pair(obj: Any, shape: tuple[int, int], where: str) -> MaskPair:
     return MaskPair(masks[0], masks[1], None if outcome is None else OUTCOMES.index(outcome))
 
 
+def shown(value: str, limit: int = 80) -> str:
+    """``value`` as it may appear in a one-line message: quoted by ``repr`` (control characters, newlines
+    and escape sequences escaped) and cut to ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
 def parse_line(text: str | bytes, line: int, shape: tuple[int, int]) -> Prediction:
     """Parse and validate one line; ``shape`` = (H, W) the masks must have."""
     try:
@@ -146,7 +153,7 @@ def parse_line(text: str | bytes, line: int, shape: tuple[int, int]) -> Predicti
     tid = obj.get("id")
     if not isinstance(tid, str):
         raise PredictionError(f"line {line}: missing or non-string 'id'")
-    where = f"line {line} (id {tid})"
+    where = f"line {line} (id {shown(tid)})"
     extra = set(obj) - _KEYS
     if extra:
         raise PredictionError(f"{where}: unexpected keys {sorted(extra)}")
