@@ -268,7 +268,7 @@ def selection_score(val: dict[str, Any], select_on: str) -> float:
 
 def step_precision(device: str, tcfg: TrainConfig) -> str:
     """What the training step runs in: "bfloat16-autocast" or "float32" (``cpu_bf16`` asks for bfloat16 on
-    the CPU, granted only where the CPU has native bfloat16: ``checkpoint.cpu_has_native_bf16``)."""
+    the CPU, granted only where the CPU has native bfloat16: ``device.cpu_has_native_bf16``)."""
     if str(device).startswith("cuda"):
         return "bfloat16-autocast" if tcfg.bf16 else "float32"
     return "bfloat16-autocast" if tcfg.cpu_bf16 and cpu_has_native_bf16() else "float32"
