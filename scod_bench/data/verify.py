@@ -163,19 +163,21 @@ def _manifest(split_dir: Path) -> dict[str, Any]:
     return m
 
 
-def layout_problems(split_dir: Path, m: dict[str, Any], pinned: list[dict[str, Any]] | None) -> list[str]:
+def layout_problems(split_dir: Path, m: dict[str, Any], pinned: list[dict[str, Any]] | None,
+                    hashed: dict[str, str] | None = None) -> list[str]:
     """How ``split_dir`` reads otherwise than its manifest says: listed paths outside ``data/``, shards
     whose bytes or sha256 differ from the manifest's (the evaluator refuses them), ``data/*.parquet``
     the manifest does not list (globbing readers read them), and, given the release's ``pinned``
-    files, a manifest that lists other shard paths."""
-    out = []
+    files, a manifest that lists other shard paths. ``hashed``: path -> sha256 of shards already hashed."""
+    out, hashed = [], hashed or {}
     for e in m["files"]:
         try:
             p = safe_member(split_dir, e["path"])
         except DownloadError:
             out.append(f"manifest.json lists '{e['path'][:200]}', outside the split directory")
             continue
-        if p.is_file() and (p.stat().st_size != e["bytes"] or sha256_of(p) != e["sha256"]):
+        if p.is_file() and (p.stat().st_size != e["bytes"]
+                            or (hashed.get(e["path"]) or sha256_of(p)) != e["sha256"]):
             out.append(f"{e['path']}: manifest.json records {e['bytes']} bytes, sha256 {e['sha256'][:12]}…, the "
                        "file is another (the evaluator refuses it)")
     extra = unlisted_shards(split_dir, m)
@@ -304,7 +306,8 @@ def verify_split(split_dir: Path, release_file: Path | None = None, reference: P
                   if safe_member(split_dir, f["path"]).is_file()), None)
     here = (shard_software(first) if first is not None else None) or {}
     release = dict(entry.get("software", {}), renderer=entry.get("renderer", {}).get("device"))
-    layout = layout_problems(split_dir, m, entry["files"] if prefix_of is None else None)
+    identical = {f["path"]: f["sha256"] for f, c in zip(entry["files"], shards) if c.status == "identical"}
+    layout = layout_problems(split_dir, m, entry["files"] if prefix_of is None else None, identical)
     verdict = _verdict(shards, release)
     report = VerifyReport(version, split, size_name, "layout" if layout and verdict == "match" else verdict,
                           shards, here, release, entry_revision(entry),
