@@ -80,3 +80,9 @@ def test_a_checkpoint_of_a_moved_model_file_loads_with_model_pointing_where_it_i
         load_model(None, tmp_path / "run" / "model.pt")
     model, _ = load_model(f"{tmp_path / 'moved' / 'tiny_net.py'}:TinyNet", tmp_path / "run" / "model.pt")
     assert sum(p.numel() for p in model.parameters()) > 0
+
+
+def test_the_scaffold_readme_names_no_path_that_exists_only_in_a_clone_of_the_repository(tmp_path):
+    write_template("tiny-net", tmp_path / "tiny")
+    commands = [ln for ln in (tmp_path / "tiny" / "README.md").read_text().splitlines() if ln.startswith("scod-bench")]
+    assert commands and not any("baselines/" in ln for ln in commands)

@@ -69,9 +69,12 @@ scod-bench train --model {dir}/{file}:{cls} --config {dir}/{config} --data DATA/
 scod-bench predict --checkpoint runs/{name}/model.pt --data DATA/test-id --out {name}-test-id.jsonl --swap
 # score it and add it to a leaderboard
 scod-bench submit {name}-test-id.jsonl --data DATA/test-id --name "{title}" --leaderboard leaderboard/leaderboard.json --training-data train
-# compare it with a baseline on the same tuples (paired bootstrap, McNemar, Holm)
-scod-bench predict --checkpoint baselines/checkpoints/naive.pt --data DATA/test-id --out naive-test-id.jsonl --swap
-scod-bench compare naive-test-id.jsonl {name}-test-id.jsonl --data DATA/test-id --names naive {name} --plot {name}-vs-naive.png
+# compare it with the training-free floor on the same tuples (paired bootstrap, McNemar, Holm): aligned
+# subtraction, fitted on val here (no weights to download; a clone of scod-bench also ships it fitted, as
+# baselines/checkpoints/aligned-subtraction.pt)
+scod-bench train --model aligned-subtraction --data DATA/train --val DATA/val --out runs/aligned-subtraction
+scod-bench predict --checkpoint runs/aligned-subtraction/model.pt --data DATA/test-id --out aligned-test-id.jsonl --swap
+scod-bench compare aligned-test-id.jsonl {name}-test-id.jsonl --data DATA/test-id --names aligned-subtraction {name} --plot {name}-vs-aligned.png
 ```
 '''
 
