@@ -51,9 +51,19 @@ def list_models() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def _class_from_file(spec: str) -> type:
+def is_file_model(name: str) -> bool:
+    """Whether ``name`` is a ``path/to/file.py:ClassName`` model rather than a registered name."""
+    return ".py:" in name
+
+
+def file_model_parts(spec: str) -> tuple[Path, str]:
+    """(file, class name) of a ``path/to/file.py:ClassName`` model."""
     path, _, cls_name = spec.rpartition(":")
-    p = Path(path)
+    return Path(path), cls_name
+
+
+def _class_from_file(spec: str) -> type:
+    p, cls_name = file_model_parts(spec)
     if not p.is_file():
         raise ConfigError(f"--model {spec}: file {p} does not exist (expected path/to/file.py:ClassName)")
     mod_name = f"scod_user_model_{abs(hash(str(p.resolve())))}"
@@ -71,7 +81,7 @@ def _class_from_file(spec: str) -> type:
 
 def resolve(name: str) -> tuple[type, dict[str, Any]]:
     """Model class and preset for a registered name or ``path/to/file.py:ClassName``."""
-    if name.endswith(".py") or ".py:" in name:
+    if name.endswith(".py") or is_file_model(name):
         if ":" not in name:
             raise ConfigError(f"--model {name}: give the class too, as path/to/file.py:ClassName")
         return _class_from_file(name), {}

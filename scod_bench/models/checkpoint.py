@@ -13,6 +13,7 @@ from typing import Any
 
 from scod_bench.core.errors import ConfigError, ScodError
 
+from . import build_model, file_model_parts, is_file_model
 from .postprocess import MaskCleanup
 from .tta import TestTimeViews
 
@@ -51,21 +52,20 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
 
 def load_model(name: str | None, checkpoint: str | Path | None, overrides: dict[str, Any] | None = None):
     """A model ready for inference: from a checkpoint (its own name and config) or built fresh."""
-    from . import build_model
-
     if checkpoint is None:
         if name is None:
             raise ConfigError("give --model NAME, --checkpoint CKPT or both")
         return build_model(name, overrides), name
     ckpt = load_checkpoint(checkpoint)
     stored = ckpt["model"]
-    moved = name is not None and ".py:" in name and ".py:" in stored and name.rpartition(":")[2] == stored.rpartition(":")[2]
+    moved = (name is not None and is_file_model(name) and is_file_model(stored)
+             and file_model_parts(name)[1] == file_model_parts(stored)[1])  # the same class, its file elsewhere
     if name is not None and name != stored and not moved:
         raise ConfigError(f"checkpoint {checkpoint} is for model {stored!r}, not --model {name!r}")
-    if name is None and ".py:" in stored and not Path(stored.rpartition(":")[0]).is_file():
-        raise ConfigError(f"checkpoint {checkpoint} holds a {stored.rpartition(':')[2]} from "
-                          f"{stored.rpartition(':')[0]}, which is not there any more; pass --model "
-                          f"PATH/TO/FILE.py:{stored.rpartition(':')[2]} where the file is now")
+    if name is None and is_file_model(stored) and not file_model_parts(stored)[0].is_file():
+        where, cls = file_model_parts(stored)
+        raise ConfigError(f"checkpoint {checkpoint} holds a {cls} from {where}, which is not there any more; "
+                          f"pass --model PATH/TO/FILE.py:{cls} where the file is now")
     model = build_model(name if moved else stored, {**ckpt["model_config"], **(overrides or {})})
     model.load_state_dict(ckpt["state_dict"])
     if ckpt.get("postprocess"):  # fitted by scod-bench calibrate; predict applies it

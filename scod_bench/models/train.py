@@ -40,6 +40,7 @@ import numpy as np
 
 from scod_bench.core.errors import ConfigError, ScodError
 
+from . import file_model_parts, is_file_model
 from .checkpoint import CHECKPOINT_FORMAT, load_checkpoint, model_checkpoint, save_atomic
 from .device import autocast_for, cpu_has_native_bf16, flush_denormals
 from .predict import write_predictions
@@ -153,7 +154,7 @@ def config_model(path: Path | None, model: str | None) -> str:
     """The model a run trains: ``--model`` or the config's ``model_name``; they must agree. A ``model_name``
     of the form ``FILE.py:Class`` is read relative to the config file's folder."""
     named = _read_config_doc(path).get("model_name") if path is not None else None
-    if isinstance(named, str) and is_file_model(named) and not Path(named.rpartition(":")[0]).is_absolute():
+    if isinstance(named, str) and is_file_model(named) and not file_model_parts(named)[0].is_absolute():
         named = str(Path(path).parent / named)
     if model is None and named is None:
         raise ConfigError("no model to train: pass --model NAME or a --config that names its 'model_name'")
@@ -164,16 +165,11 @@ def config_model(path: Path | None, model: str | None) -> str:
     return model if model is not None else str(named)
 
 
-def is_file_model(name: str) -> bool:
-    """Whether ``name`` is a ``FILE.py:Class`` model rather than a registered name."""
-    return ".py:" in name
-
-
 def same_model(a: str, b: str) -> bool:
     """Registered names equal, or two ``FILE.py:Class`` specs naming the same file and class."""
     if is_file_model(a) and is_file_model(b):
-        (fa, _, ca), (fb, _, cb) = a.rpartition(":"), b.rpartition(":")
-        return ca == cb and Path(fa).resolve() == Path(fb).resolve()
+        (fa, ca), (fb, cb) = file_model_parts(a), file_model_parts(b)
+        return ca == cb and fa.resolve() == fb.resolve()
     return a == b
 
 
