@@ -54,6 +54,21 @@ def cmd_map(args) -> int:
     return 0
 
 
+def cmd_curves(args) -> int:
+    from scod_bench.tools.learning_curves import draw, read_run
+
+    labels = args.label or []
+    if labels and len(labels) != len(args.runs):
+        raise ScodError(f"--label: give one label per run ({len(args.runs)}), or none")
+    runs = [read_run(d, labels[i] if labels else None) for i, d in enumerate(args.runs)]
+    draw(runs, args.out, args.metric, args.smooth, args.title)
+    for r in runs:
+        sel = f", selected step {r.selected:,}" if r.selected is not None else ""
+        print(f"{r.name}: {len(r.loss)} loss points, {len(r.val)} validation passes, {r.samples:,} samples{sel}")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_show(args) -> int:
     from scod_bench.tools.show import ShowRequest, show
 
@@ -154,6 +169,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--threads", type=int, default=2, help="torch CPU threads for prediction (default: 2)")
     d.add_argument("--quiet", action="store_true", help="no progress output")
     d.set_defaults(func=cmd_demo)
+
+    cu = sub.add_parser("curves", help="draw the learning curves of training runs (loss and a validation metric)",
+                        description="Read RUN_DIR/run.json and RUN_DIR/metrics.jsonl of each scod-bench train run "
+                                    "and draw its training loss and a validation metric against training samples "
+                                    "seen, the selected pass starred. baselines/runs/ holds the shipped baselines' "
+                                    "records: draw yours next to them.")
+    cu.add_argument("runs", type=Path, nargs="+", metavar="RUN_DIR", help="run directories (train --out)")
+    cu.add_argument("--out", type=Path, required=True, help="figure file, .svg or .png")
+    cu.add_argument("--metric", default="movable_iou",
+                    help="validation metric: movable_iou, balanced_accuracy, immovable_accuracy, free_space_accuracy "
+                         "or score (the run's select_on sum) (default: movable_iou)")
+    cu.add_argument("--label", nargs="+", default=None, help="legend names, one per run (default: directory names)")
+    cu.add_argument("--smooth", type=int, default=20, help="loss: trailing mean over N logged points (default: 20)")
+    cu.add_argument("--title", default=None, help="figure title")
+    cu.set_defaults(func=cmd_curves)
 
     ex = sub.add_parser("examples", help="one unambiguous SC-experiment of each outcome, as PNG + JSON")
     ex.add_argument("--out", type=Path, default=Path("out/examples"), help="output directory (default: out/examples)")
