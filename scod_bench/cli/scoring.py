@@ -13,14 +13,36 @@ from scod_bench.core.errors import ScodError
 
 def cmd_evaluate(args) -> int:
     from scod_bench.core.atomic import check_output_file, write_atomic
-    from scod_bench.evaluation.evaluate import EvalConfig, evaluate, format_report
+    from scod_bench.evaluation.evaluate import EvalConfig, evaluate_with_scores, format_report
 
     if args.json:
         check_output_file(args.json)  # before the work, not after the report is printed
-    report = evaluate(args.predictions, args.data, EvalConfig(verify_files=not args.no_verify))
+    elif args.per_tuple:
+        raise ScodError("--per-tuple adds the per-tuple results to the --json report; pass --json OUT too")
+    report, scores = evaluate_with_scores(args.predictions, args.data, EvalConfig(verify_files=not args.no_verify))
     print(format_report(report))
+    if args.per_tuple:
+        report["tuples"] = scores.records()
     if args.json:
         write_atomic(args.json, json.dumps(report, indent=1) + "\n")
+        print(f"report: {args.json}")
+    return 0
+
+
+def cmd_evaluate_all(args) -> int:
+    from scod_bench.core.atomic import check_output_file, write_atomic
+    from scod_bench.evaluation.evaluate import EvalConfig
+    from scod_bench.evaluation.evaluate_all import evaluate_all, format_table, pair_splits
+
+    if args.json:
+        check_output_file(args.json)
+    elif args.per_tuple:
+        raise ScodError("--per-tuple adds the per-tuple results to the --json report; pass --json OUT too")
+    pairs = pair_splits(args.predictions, args.data)
+    result = evaluate_all(pairs, EvalConfig(verify_files=not args.no_verify), args.per_tuple)
+    print(format_table(result))
+    if args.json:
+        write_atomic(args.json, json.dumps(result, indent=1) + "\n")
         print(f"report: {args.json}")
     return 0
 
@@ -154,8 +176,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("predictions", type=Path, help="predictions .jsonl (schema: scod_bench/evaluation/schemas/predictions.schema.json)")
     ev.add_argument("--data", type=Path, required=True, help="split directory (manifest.json + data/*.parquet)")
     ev.add_argument("--json", type=Path, default=None, help="also write the full report as JSON here")
+    ev.add_argument("--per-tuple", action="store_true",
+                    help="with --json: add \"tuples\", one record per tuple (id, true and predicted outcome, "
+                         "pair IoU, swap results, moved-object size, factors)")
     ev.add_argument("--no-verify", action="store_true", help="skip re-hashing the split's files")
     ev.set_defaults(func=cmd_evaluate)
+
+    ea = sub.add_parser("evaluate-all", help="score one method's predictions on several splits, one table",
+                        description="Score predictions files on their splits in one command: each file's split "
+                                    "is read from its ids (v1/test-gen/000123) and its split directory is "
+                                    "DATA/<split>. Prints one row per split (test splits in table order) and "
+                                    "which of the five test splits were not given.")
+    ea.add_argument("predictions", type=Path, nargs="+", help="predictions .jsonl files, one per split")
+    ea.add_argument("--data", type=Path, required=True,
+                    help="directory holding one split directory per split (DATA/test-id/manifest.json, ...)")
+    ea.add_argument("--json", type=Path, default=None,
+                    help='also write {"splits": {split: evaluate\'s report}, "missing": [...]} here')
+    ea.add_argument("--per-tuple", action="store_true", help="with --json: per-tuple results in each report")
+    ea.add_argument("--no-verify", action="store_true", help="skip re-hashing the splits' files")
+    ea.set_defaults(func=cmd_evaluate_all)
 
     cp = sub.add_parser("compare", help="paired comparison of predictions files on the same split (Δ, CIs, p-values)",
                         description="Compare predictions files 2..k with the first on the same tuples: paired, "

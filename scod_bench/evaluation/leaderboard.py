@@ -23,6 +23,7 @@ from typing import Any
 
 from scod_bench.core.atomic import write_atomic
 from scod_bench.core.errors import ScodError
+from scod_bench.core.split_roles import MAIN_TEST_SPLITS, TEST_SPLITS
 from scod_bench.data.manifest import sha256_of
 from scod_bench.data.release import load_release, matching_revision, official_train
 
@@ -556,10 +557,10 @@ def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.
 # ---------------------------------------------------------------- rendering
 
 
-SPLIT_ORDER = ("test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov")
+SPLIT_ORDER = TEST_SPLITS
 """Tables are shown in this order (other splits after them, by name); within a split, full before
 numbered prefixes (largest first) before mini."""
-MAIN_SPLITS = SPLIT_ORDER[:2]
+MAIN_SPLITS = MAIN_TEST_SPLITS
 """The main table's splits (movable IoU and balanced accuracy side by side); the other three follow it."""
 PAGES = ("main", "ablations")
 ABLATIONS_PAGE = "ablations.md"

@@ -43,6 +43,18 @@ class TupleScores:
     factors: dict[str, list[str]]
     moved_size: np.ndarray
 
+    def records(self) -> list[dict[str, Any]]:
+        """One JSON-ready dict per tuple, the Parquet file's columns by name (outcomes as names, NaN as None)."""
+        from scod_bench.core.tuples import OUTCOMES
+
+        def num(v: float) -> float | None:
+            return None if np.isnan(v) else float(v)
+
+        return [{"id": self.ids[i], "truth": OUTCOMES[int(self.truth[i])], "pred": OUTCOMES[int(self.pred[i])],
+                 "pair_iou": float(self.pair_iou[i]), "swap_mask_iou": num(self.swap_iou[i]),
+                 "swap_outcome_same": num(self.swap_same[i]), "moved_size": float(self.moved_size[i]),
+                 **{f: self.factors[f][i] for f in FACTOR_COLUMNS}} for i in range(len(self.ids))]
+
     def write_parquet(self, path: Path, dataset: dict[str, Any]) -> Path:
         """Write atomically (temporary name + rename); ``dataset`` goes into the file metadata."""
         import os

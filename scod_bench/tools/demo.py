@@ -32,12 +32,13 @@ from typing import Any, Callable
 from scod_bench.core.atomic import write_atomic
 from scod_bench.core.errors import ScodError
 from scod_bench.core.jsonable import to_jsonable
+from scod_bench.core.split_roles import TEST_SPLITS
 from scod_bench.data.manifest import sha256_of
 from scod_bench.evaluation.leaderboard import format_metric
 
 from .immovable_map import MapConfig
 
-SC_TEST_SPLITS = ("test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov")
+SC_TEST_SPLITS = TEST_SPLITS
 
 
 @dataclass(frozen=True)

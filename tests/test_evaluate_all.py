@@ -1,0 +1,95 @@
+"""``scod-bench evaluate-all`` and ``evaluate --per-tuple``: several splits in one command, per-tuple records."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from scod_bench.evaluation.evaluate import load_ground_truth
+from scod_bench.evaluation.predictions import PredictionWriter
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "scod_bench.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=300)
+
+
+@pytest.fixture(scope="module")
+def data_root(generated_split, tmp_path_factory):
+    """DATA/test-id (the shared 4-tuple split) and DATA/test-gen (3 tuples made here)."""
+    from scod_bench.generation.generate import GenerateRequest, generate_split
+    from scod_bench.generation.splits import load_spec
+
+    root = tmp_path_factory.mktemp("data")
+    shutil.copytree(generated_split, root / "test-id")
+    generate_split(GenerateRequest(load_spec("test-gen"), "mini", 3, root / "test-gen"), progress=False)
+    return root
+
+
+def _truth_predictions(split_dir, path, wrong_first=False):
+    """The ground truth as predictions (optionally the first tuple's masks swapped for empty ones)."""
+    gt = load_ground_truth(split_dir)
+    with PredictionWriter(path) as w:
+        for i, tid in enumerate(gt.ids):
+            m1, m2 = gt.mask(i, 0), gt.mask(i, 1)
+            w.add(tid, m1 & False if wrong_first and i == 0 else m1, m2 & False if wrong_first and i == 0 else m2)
+    return path
+
+
+def test_each_file_is_scored_on_the_split_its_ids_name_in_table_order(data_root, tmp_path):
+    gen = _truth_predictions(data_root / "test-gen", tmp_path / "mine-gen.jsonl")
+    tid = _truth_predictions(data_root / "test-id", tmp_path / "mine-id.jsonl")
+    res = run_cli("evaluate-all", gen, tid, "--data", data_root, "--json", tmp_path / "all.json")
+    assert res.returncode == 0, res.stderr
+    rows = [line.split()[0] for line in res.stdout.splitlines()[1:3]]
+    assert rows == ["test-id", "test-gen"]
+    assert "not given: test-gen-scene, test-gen-object, test-gen-fov" in res.stdout
+    doc = json.loads((tmp_path / "all.json").read_text())
+    assert list(doc["splits"]) == ["test-id", "test-gen"]
+    assert doc["splits"]["test-gen"]["dataset"]["size"] == 3
+    assert all(r["metrics"]["free_space_accuracy"]["value"] in (1.0, None) for r in doc["splits"].values())
+
+
+def test_per_tuple_records_list_every_tuple_in_split_order(data_root, tmp_path):
+    preds = _truth_predictions(data_root / "test-id", tmp_path / "p.jsonl", wrong_first=True)
+    res = run_cli("evaluate", preds, "--data", data_root / "test-id", "--json", tmp_path / "r.json", "--per-tuple")
+    assert res.returncode == 0, res.stderr
+    tuples = json.loads((tmp_path / "r.json").read_text())["tuples"]
+    gt = load_ground_truth(data_root / "test-id")
+    assert [t["id"] for t in tuples] == list(gt.ids)
+    assert tuples[1]["pair_iou"] == 1.0 and tuples[1]["truth"] == tuples[1]["pred"]
+    first = tuples[0]
+    assert first["truth"] in ("identical", "different", "moved") and first["swap_mask_iou"] is None
+    assert {"scene_family", "palette", "object_set", "fov_deg", "moved_size"} <= set(first)
+
+
+def test_per_tuple_without_a_json_report_is_refused(data_root, tmp_path):
+    preds = _truth_predictions(data_root / "test-id", tmp_path / "p.jsonl")
+    res = run_cli("evaluate", preds, "--data", data_root / "test-id", "--per-tuple")
+    assert res.returncode == 2 and "pass --json OUT too" in res.stderr
+
+
+def test_a_split_that_data_lacks_is_named_with_the_command_that_makes_it(data_root, tmp_path):
+    preds = _truth_predictions(data_root / "test-id", tmp_path / "p.jsonl")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    res = run_cli("evaluate-all", preds, "--data", empty, "--json", tmp_path / "out.json")
+    assert res.returncode == 2
+    assert f"{empty}/test-id is not a split directory" in res.stderr and "generate --split test-id" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "out.json").exists()
+
+
+def test_two_files_on_one_split_are_refused(data_root, tmp_path):
+    a = _truth_predictions(data_root / "test-id", tmp_path / "a.jsonl")
+    b = _truth_predictions(data_root / "test-id", tmp_path / "b.jsonl")
+    res = run_cli("evaluate-all", a, b, "--data", data_root)
+    assert res.returncode == 2 and "are both predictions on test-id" in res.stderr
+
+
+def test_a_file_that_is_not_predictions_is_named(data_root, tmp_path):
+    other = tmp_path / "other.jsonl"
+    other.write_text('{"name": "x"}\n')
+    res = run_cli("evaluate-all", other, "--data", data_root)
+    assert res.returncode == 2 and "is not a tuple id" in res.stderr and str(other) in res.stderr
