@@ -52,9 +52,12 @@ def cmd_download(args) -> int:
 
     if args.source == "generate":
         return _download_by_generating(args)
-    req = DownloadRequest(args.split, args.version, args.size, args.out, args.source, args.endpoint)
+    req = DownloadRequest(args.split, args.version, args.size, args.out, args.source, args.endpoint,
+                          release_check=not args.no_release_check, release_file=args.release,
+                          stall_s=args.stall_timeout)
     res = download_split(req, progress=not args.quiet)
     print(f"{res['out']}: {res['files']} file(s) verified against manifest.json ({res['reused']} already present)")
+    print(res["release"] or "not checked against the release (--no-release-check)")
     return 0
 
 
@@ -141,7 +144,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     dl = sub.add_parser("download", help="download a split and verify every file against its manifest",
                         description="Fetch <version>/<size>/<split>/ from the Hub, a mirror or a directory; "
-                                    "every file is re-hashed; partial downloads resume.")
+                                    "every file is re-hashed against the source's manifest, bounded by its size, "
+                                    "then the split is checked against the pinned release (verify's verdict); "
+                                    "partial downloads resume.")
     dl.add_argument("--split", required=True, help="split name, e.g. test-id")
     dl.add_argument("--version", default="v1", help="dataset version, also the Hub revision (default: v1)")
     dl.add_argument("--size", default="mini", choices=["mini", "full"], help="default: mini")
@@ -153,6 +158,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     dl.add_argument("--workers", type=int, default=None, help="--source generate: as generate's")
     dl.add_argument("--address", default=None, help="--source generate --engine ray: as generate's")
     dl.add_argument("--endpoint", default=None, help="Hugging Face Hub endpoint (default: $HF_ENDPOINT or the Hub)")
+    dl.add_argument("--release", type=Path, default=None,
+                    help="release file to check the split against (default: the package's splits/<version>/release.json)")
+    dl.add_argument("--no-release-check", action="store_true",
+                    help="check the files against the source's manifest.json only (for splits the release does "
+                         "not pin; a split that is not the release is otherwise refused and removed)")
+    dl.add_argument("--stall-timeout", type=float, default=60.0, metavar="S",
+                    help="end a transfer that receives under 16 KiB in S seconds, keeping its .part for the next "
+                         "run (default: 60)")
     dl.add_argument("--quiet", action="store_true", help="no progress bar")
     dl.set_defaults(func=cmd_download)
 

@@ -67,13 +67,19 @@ def read_manifest(split_dir: Path) -> dict:
         doc = json.loads(path.read_bytes())
     except (OSError, ValueError, RecursionError) as exc:
         raise SplitError(f"{path} is not readable JSON ({type(exc).__name__}); {fix}") from None
+    return check_manifest_doc(doc, str(path), fix)
+
+
+def check_manifest_doc(doc: object, where: str, fix: str = "generate or download the split again") -> dict:
+    """``doc`` if it is a manifest's shape (an object whose ``files`` list holds objects with a string
+    ``path``, an integer ``bytes`` and a string ``sha256``); SplitError naming ``where`` otherwise."""
     files = doc.get("files") if isinstance(doc, dict) else None
     if not isinstance(files, list) or not files:
-        raise SplitError(f"{path} lists no files (no non-empty 'files' array); {fix}")
+        raise SplitError(f"{where} lists no files (no non-empty 'files' array); {fix}")
     for i, e in enumerate(files):
         if not (isinstance(e, dict) and isinstance(e.get("path"), str) and isinstance(e.get("sha256"), str)
                 and isinstance(e.get("bytes"), int) and not isinstance(e.get("bytes"), bool)):
-            raise SplitError(f"{path}: files[{i}] is not an object with a string path, an integer bytes and a "
+            raise SplitError(f"{where}: files[{i}] is not an object with a string path, an integer bytes and a "
                              f"string sha256; {fix}")
     return doc
 
