@@ -92,8 +92,8 @@ def load_schema() -> dict[str, Any]:
     return json.loads(SCHEMA_PATH.read_text())
 
 
-def validate(doc: Any) -> None:
-    """Raise ``LeaderboardError`` naming the first schema violation (formats checked too)."""
+def validate(doc: Any, name: str = "leaderboard") -> None:
+    """Raise ``LeaderboardError`` naming ``name`` and the first schema violation (formats checked too)."""
     import jsonschema
 
     cls = jsonschema.Draft202012Validator
@@ -101,7 +101,7 @@ def validate(doc: Any) -> None:
     if errors:
         e = errors[0]
         where = "/".join(str(p) for p in e.absolute_path) or "(top level)"
-        raise LeaderboardError(f"leaderboard does not match its schema at {where}: {e.message}")
+        raise LeaderboardError(f"{name} does not match its schema at {where[:120]}: {e.message[:200]}")
 
 
 def _now() -> str:
@@ -173,7 +173,7 @@ def load(path: str | Path) -> dict[str, Any]:
     elif isinstance(version, int) and version > SCHEMA_VERSION:
         raise LeaderboardError(f"leaderboard {p} has schema_version {version}; this scod-bench reads "
                                f"{SCHEMA_VERSION}: upgrade scod-bench")
-    validate(doc)
+    validate(doc, f"leaderboard {p}")
     return doc
 
 
