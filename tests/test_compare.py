@@ -141,3 +141,27 @@ def test_a_file_for_another_split_is_one_error_line(files, generated_split, tmp_
     r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "compare", str(truth), str(other), "--data",
                         str(generated_split)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "wrong split" in r.stderr
+
+
+def test_each_method_is_listed_with_its_own_values_and_intervals(files, generated_split):
+    truth, empty = files
+    rep = compare_methods([truth, empty], generated_split, ["truth", "empty"],
+                          CompareConfig(BootstrapConfig(resamples=200)))
+    own = {m["name"]: m for m in rep["methods"]}
+    assert own["truth"]["metrics"]["movable_iou"] == 1.0 and own["truth"]["ci"]["movable_iou"] == [1.0, 1.0]
+    assert own["empty"]["metrics"]["immovable_accuracy"] == 0.0
+    from scod_bench.evaluation.compare import format_comparison
+
+    text = format_comparison(rep)
+    assert "each method (95 % CI):" in text and "truth (reference)" in text and "1.000 [1.000, 1.000]" in text
+
+
+def test_the_reference_can_be_any_method_by_name(files, generated_split):
+    truth, empty = files
+    rep = compare_methods([truth, empty], generated_split, ["truth", "empty"],
+                          CompareConfig(BootstrapConfig(resamples=200), reference="empty"))
+    assert rep["reference"] == "empty" and [m["name"] for m in rep["methods"]] == ["empty", "truth"]
+    c = rep["comparisons"][0]
+    assert (c["a"], c["b"]) == ("empty", "truth") and c["metrics"]["immovable_accuracy"]["delta"] == 1.0
+    with pytest.raises(EvaluationError, match="--reference 'mine' is none of the compared methods"):
+        compare_methods([truth, empty], generated_split, ["truth", "empty"], CompareConfig(reference="mine"))

@@ -206,6 +206,9 @@ def test_download_source_generate_makes_the_mini_test_id_of_the_release_here(tmp
     ev = cli("evaluate", str(preds), "--data", str(out), "--json", str(tmp_path / "report.json"))
     assert ev.returncode == 0, ev.stderr
     assert json.loads((tmp_path / "report.json").read_text())["dataset"]["size"] == 60
+    from scod_bench.evaluation.leaderboard import release_of
+
+    assert release_of(out, "v1") == "v1 r2"  # its entries pair with the release's on any CPU (bytes or rows)
 
 
 def test_an_unlisted_extra_shard_is_not_the_release_as_its_readers_read_it(release, copy):

@@ -101,7 +101,8 @@ def cmd_compare(args) -> int:
     from scod_bench.evaluation.evaluate import EvalConfig
     from scod_bench.evaluation.metrics import BootstrapConfig
 
-    cfg = CompareConfig(BootstrapConfig(resamples=args.resamples), args.alpha, EvalConfig(verify_files=not args.no_verify))
+    cfg = CompareConfig(BootstrapConfig(resamples=args.resamples), args.alpha, EvalConfig(verify_files=not args.no_verify),
+                        args.reference)
     for out in (args.json, args.plot):
         if out:
             check_output_file(out)
@@ -210,6 +211,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     cp.add_argument("--split", default=None, help="--leaderboard: the entries' split, e.g. test-id")
     cp.add_argument("--size", default="full", help="--leaderboard: the entries' size name (default: full)")
     cp.add_argument("--names", nargs="+", default=None, help="method names, one per file (default: file names)")
+    cp.add_argument("--reference", default=None, metavar="NAME",
+                    help="the method the others are compared with: a --names name, a file's stem or an entry name "
+                         "(default: the first)")
     cp.add_argument("--json", type=Path, default=None, help="also write the full report as JSON here")
     cp.add_argument("--plot", type=Path, default=None, help="also draw movable IoU and its Δ per size bin (PNG)")
     cp.add_argument("--resamples", type=int, default=5000, help="bootstrap resamples (default: 5000)")

@@ -51,6 +51,8 @@ class CompareConfig:
     """Significance level after Holm's correction."""
     eval: EvalConfig = field(default_factory=EvalConfig)
     """How predictions are read and outcomes decided (the evaluator's rule)."""
+    reference: str | None = None
+    """The method the others are compared with, by name (None: the first given)."""
 
 
 @dataclass(frozen=True)
@@ -158,6 +160,12 @@ def compare_scores(names: list[str], scored: list[tuple[str, str, TupleScores]],
     """Compare methods 2..k with the first from their per-tuple scores ((source, sha256, scores) each) on the
     same tuples of the split described by ``dataset``; a JSON-able report."""
     names = _check_names(names, len(scored))
+    if cfg.reference is not None:
+        if cfg.reference not in names:
+            raise EvaluationError(f"--reference {cfg.reference!r} is none of the compared methods "
+                                  f"({', '.join(repr(n) for n in names)})")
+        k = names.index(cfg.reference)
+        names, scored = [names[k], *names[:k], *names[k + 1:]], [scored[k], *scored[:k], *scored[k + 1:]]
     first = scored[0][2]
     for name, (_, _, sc) in zip(names[1:], scored[1:]):
         _check_same_tuples(first, sc, name, names[0])
@@ -185,8 +193,10 @@ def compare_scores(names: list[str], scored: list[tuple[str, str, TupleScores]],
         "bootstrap": {"resamples": cfg.bootstrap.resamples, "seed": cfg.bootstrap.seed, "level": cfg.bootstrap.level,
                       "stratified_by": "true outcome", "paired": True},
         "alpha": cfg.alpha,
+        "reference": ref.name,
         "methods": [{"name": m.name, "predictions": m.path, "sha256": m.sha256, "metrics": _levels(truth, m),
-                     "movable_iou_by_size": _iou_by_size(sizes, boot, truth, m)} for m in methods],
+                     "ci": _level_cis(boot, truth, m), "movable_iou_by_size": _iou_by_size(sizes, boot, truth, m)}
+                    for m in methods],
         "comparisons": comparisons,
     }
 
@@ -200,6 +210,12 @@ def _levels(truth: np.ndarray, m: Method) -> dict[str, float | None]:
     """Each method's own headline values, as the evaluator reports them."""
     headline = _headline(truth, m.pred, m.pair_iou, None)
     return {name: headline[name]["value"] for name in METRICS}
+
+
+def _level_cis(boot, truth: np.ndarray, m: Method) -> dict[str, list[float] | None]:
+    """The 95 % CI of each headline value (the evaluator's stratified bootstrap, the same draws for all)."""
+    headline = _headline(truth, m.pred, m.pair_iou, boot)
+    return {name: (list(headline[name]["ci"]) if headline[name]["ci"] is not None else None) for name in METRICS}
 
 
 def _by_factor(factors: dict[str, list[str]], boot, truth, a: Method, b: Method) -> dict[str, Any]:
@@ -240,6 +256,18 @@ def format_comparison(report: dict[str, Any]) -> str:
              f"{report['bootstrap']['resamples']} resamples, stratified by true outcome; Holm over "
              f"{len(report['comparisons'])} comparison(s) per metric; alpha {report['alpha']}"]
     pct = {"movable_iou": False}
+    lines += ["", "each method (95 % CI):"]
+    rows = [("method", *METRICS)]
+    for m in report["methods"]:
+        cells = []
+        for name in METRICS:
+            v, ci = m["metrics"][name], (m.get("ci") or {}).get(name)
+            f = (lambda x: f"{x:.3f}") if not pct.get(name, True) else (lambda x: f"{100 * x:.1f} %")
+            cells.append("–" if v is None else f(v) + (f" [{f(ci[0])}, {f(ci[1])}]" if ci else ""))
+        mark = " (reference)" if m["name"] == report.get("reference", report["methods"][0]["name"]) else ""
+        rows.append((m["name"] + mark, *cells))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines += ["  " + "  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip() for r in rows]
     for c in report["comparisons"]:
         lines.append("")
         lines.append(f"{c['b']}  vs  {c['a']}")

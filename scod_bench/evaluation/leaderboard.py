@@ -232,12 +232,31 @@ def track_of(training_data: list[str], track: str | None, version: str) -> str:
 
 
 def release_of(data: Path, version: str) -> str | None:
-    """``"<version> r<revision>"`` of the pinned release entry whose shards ``data``'s manifest lists, None
-    when the data match no pinned entry (or ``version`` is a variant, which the release does not pin)."""
+    """``"<version> r<revision>"`` of the pinned release entry ``data`` is: its shards byte for byte, or else
+    row for row (``verify``'s "matches": the same split made on another CPU records another machine in its
+    shards). None when the data match no pinned entry (or ``version`` is a variant, which is not pinned)."""
     if "+" in version:
         return None
-    revision = matching_revision(data, load_release(version))
+    release = load_release(version)
+    revision = matching_revision(data, release)
+    if revision is None:
+        from scod_bench.data.verify import verify_split
+
+        try:
+            report = verify_split(data)
+        except ScodError:  # a split (or size) the release does not pin
+            return None
+        revision = report.revision if report.verdict == "match" else None
     return None if revision is None else f"{version} r{revision}"
+
+
+def content_of(entry: dict[str, Any]) -> str | None:
+    """What an entry was scored on, for pairing entries tuple by tuple: its release revision, split and size
+    when the data were the release (bytes or rows), else the manifest's sha256."""
+    d = entry["dataset"]
+    if entry.get("release"):
+        return f"{entry['release']} {d.get('split')} {d.get('size_name')} {d.get('size')}"
+    return d.get("manifest_sha256")
 
 
 def make_entry(sub: Submission, report: dict[str, Any], track: str, release: str | None) -> dict[str, Any]:
@@ -462,7 +481,7 @@ def compare_entries(path: str | Path, split: str, size_name: str, names: list[st
     for name in names:
         e = find_entry(doc, split, size_name, name)
         first = first or e
-        if e["dataset"].get("manifest_sha256") != first["dataset"].get("manifest_sha256"):
+        if content_of(e) != content_of(first):
             raise LeaderboardError(
                 f"entries {first['method']['name']!r} ({first.get('release') or 'unpinned'}) and {name!r} "
                 f"({e.get('release') or 'unpinned'}) were scored on different content of {split} ({size_name}): "
@@ -534,7 +553,7 @@ def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.
                 continue
         bests, made = {}, []  # the best entry so far per split content (tuples of one release revision)
         for e, sc in rows:
-            content = e["dataset"].get("manifest_sha256")
+            content = content_of(e)
             best = bests.get(content)
             if best is not None and sc.ids == best[1].ids and e["method"]["name"] != best[0]["method"]["name"]:
                 m = paired_movable_iou(best[1], sc, cfg)
