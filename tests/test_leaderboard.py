@@ -220,6 +220,18 @@ def test_a_markdown_link_in_a_short_name_stays_text(preds, generated_split, tmp_
     assert "\\[click\\](https://evil.example)" in md
 
 
+def test_entries_of_two_release_revisions_are_never_ranked_in_one_table(preds, generated_split, tmp_path):
+    lb = tmp_path / "lb.json"
+    submit(_sub(preds, generated_split, name="older", file="empty.jsonl"), lb)
+    submit(_sub(preds, generated_split, name="newer", file="full.jsonl"), lb)
+    doc = load(lb)
+    for e, release in zip(doc["entries"][-2:], ("v1 r1", "v1 r2")):
+        e["release"] = release
+    md = render_markdown(doc, page="ablations")
+    r2, r1 = md.index("## test-id (mini, 4 tuples, v1 r2)"), md.index("## test-id (mini, 4 tuples, v1 r1)")
+    assert r2 < md.index("[newer]") < r1 < md.index("[older]")  # the newest revision's table first
+
+
 def test_markdown_has_one_table_per_split_and_sorts_by_the_chosen_metric(preds, generated_split, tmp_path):
     lb = tmp_path / "lb.json"
     submit(_sub(preds, generated_split, name="empty", file="empty.jsonl"), lb)

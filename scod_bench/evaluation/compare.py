@@ -262,8 +262,9 @@ def format_comparison(report: dict[str, Any]) -> str:
         cells = []
         for name in METRICS:
             v, ci = m["metrics"][name], (m.get("ci") or {}).get(name)
-            f = (lambda x: f"{x:.3f}") if not pct.get(name, True) else (lambda x: f"{100 * x:.1f} %")
-            cells.append("–" if v is None else f(v) + (f" [{f(ci[0])}, {f(ci[1])}]" if ci else ""))
+            f = (lambda x: f"{x:.3f}") if not pct.get(name, True) else (lambda x: f"{100 * x:.1f}")
+            unit = "" if not pct.get(name, True) else " %"
+            cells.append("–" if v is None else f(v) + unit + (f" [{f(ci[0])}, {f(ci[1])}]" if ci else ""))
         mark = " (reference)" if m["name"] == report.get("reference", report["methods"][0]["name"]) else ""
         rows.append((m["name"] + mark, *cells))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

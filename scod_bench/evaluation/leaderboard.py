@@ -592,24 +592,32 @@ def _table_order(title: str, size: int | None, size_name: str | None) -> tuple:
     return (rank, split, {"full": 0, "mini": 2}.get(size_name or "", 1), -(size or 0))
 
 
+def _revision(release: str | None) -> int:
+    """2 for "v1 r2"; 0 for an unpinned entry (its table after the release's)."""
+    tail = (release or "").rsplit(" r", 1)
+    return int(tail[1]) if len(tail) == 2 and tail[1].isdigit() else 0
+
+
 def _tables(doc: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
-    """Entries grouped by table: "<split> (<size_name>)" for evaluated rows; reported rows join every table of
-    the split they compare with (and get one of their own if none exists). Ordered by ``SPLIT_ORDER``."""
+    """Entries grouped by table: "<split> (<size_name>, <n> tuples[, <release>])" for evaluated rows, the newest
+    release first; reported rows join every table of the split they compare with (and get one of their own if
+    none exists). Ordered by ``SPLIT_ORDER``."""
     tables: dict[str, list[dict[str, Any]]] = {}
     order: dict[str, tuple] = {}
     evaluated = [e for e in doc["entries"] if e["kind"] == "evaluated"]
-    for e in evaluated:
+    for e in evaluated:  # one table per content: entries of two release revisions are never ranked together
         d = e["dataset"]
-        title = f"{d['split']} ({d['size_name'] or d['size']}, {d['size']} tuples)"
+        release = f", {e['release']}" if e.get("release") else ""
+        title = f"{d['split']} ({d['size_name'] or d['size']}, {d['size']} tuples{release})"
         tables.setdefault(title, []).append(e)
-        order[title] = _table_order(title, d["size"], d["size_name"])
+        order[title] = (*_table_order(title, d["size"], d["size_name"]), -_revision(e.get("release")))
     for e in doc["entries"]:
         if e["kind"] != "reported":
             continue
         keys = [k for k in tables if k.split(" ")[0] == e["dataset"]["split"]] or [e["dataset"]["split"]]
         for k in keys:
             tables.setdefault(k, []).append(e)
-            order.setdefault(k, _table_order(k, None, "full"))
+            order.setdefault(k, (*_table_order(k, None, "full"), 0))
     return dict(sorted(tables.items(), key=lambda kv: order[kv[0]]))
 
 
@@ -872,9 +880,10 @@ def _md_ablations(doc: dict[str, Any], sort: str, path: Path | None, main_size: 
     out = [f"# scod-bench leaderboard: ablations and all entries ({_md_text(doc['dataset'])} "
            f"{_md_text(doc['version'])})", "",
            f"Written by `scod-bench leaderboard --page ablations`; the main table is [README.md](README.md). Every "
-           f"entry of `leaderboard.json`, one table per split and size, sorted by {METRIC_TITLES[sort]}; column "
-           f"*entry*: in the main table, an ablation (a variant or training stage of a method), superseded (an entry "
-           f"of a newer release is in the main table), a reduced-size split, or a reference row. {INTRO} *Italic "
+           f"entry of `leaderboard.json`, one table per split, size and release revision, sorted by "
+           f"{METRIC_TITLES[sort]}; column *entry*: in the main table, an ablation (a variant or training stage of "
+           f"a method), superseded (an entry of a newer release is in the main table), a reduced-size split, or a "
+           f"reference row. {INTRO} *Italic "
            f"rows: {REPORTED_NOTE}.* ▲: significantly better movable IoU than the best entry before it (paired "
            "bootstrap on the same tuples, p < 0.05 after Holm's correction; comparisons listed under each table).",
            ""]
@@ -915,7 +924,7 @@ def _md_ablations(doc: dict[str, Any], sort: str, path: Path | None, main_size: 
 def render_markdown(doc: dict[str, Any], sort: str = "movable_iou", path: Path | None = None, page: str = "main",
                     main_size: str = "full") -> str:
     """Markdown ``page``: "main" (README.md: one row per method on the ``main_size`` test splits, the other
-    splits, method details) or "ablations" (ablations.md: every entry, one table per split and size; with
+    splits, method details) or "ablations" (ablations.md: every entry, one table per split, size and release revision; with
     ``path``, the leaderboard file with its ``scores/`` beside it, entries significantly better than the best
     before them are marked ▲ and their comparison is listed under the table)."""
     _check(sort, page)
