@@ -103,7 +103,7 @@ def worker(split: str, rows: list[int]) -> None:
     from scod_bench.core.numerics import is_pinned
     from scod_bench.data.release import shard_digests
     from scod_bench.generation.dataset_writer import write_shard
-    from scod_bench.generation.generate import make_row
+    from scod_bench.generation.rows import make_row
     from scod_bench.generation.splits import load_spec
 
     spec = load_spec(split)

@@ -1,6 +1,6 @@
 """``generate --engine ray``: the tuples of a split's pending shards as Ray tasks.
 
-One Ray task makes one tuple (``make_row``) in a Ray worker process; a worker keeps its
+One Ray task makes one tuple (``rows.make_row``) in a Ray worker process; a worker keeps its
 simulator session across the tasks it runs, as a local pool worker does (Ray reuses
 worker processes). The driver collects rows in index order and writes each shard, its
 row cache and the manifest exactly as the local engine does, so the bytes are the same;
@@ -80,7 +80,7 @@ def _row_task(spec: SplitSpec, index: int, record_mcap: bool) -> tuple[dict, byt
     """Row ``index`` of ``spec`` and, with ``record_mcap``, its MCAP log's bytes (made on the worker)."""
     from scod_bench.core.numerics import is_pinned
 
-    from .generate import make_row
+    from .rows import make_row
 
     if not is_pinned():
         raise ScodError(f"Ray worker on {socket.gethostname()} did not start in the pinned numeric environment; "
