@@ -30,3 +30,32 @@ def test_show_draws_the_requested_ids_and_refuses_unknown_ones(generated_split, 
     with pytest.raises(ScodError, match="v1/test-id/999999 is not in"):
         show(ShowRequest(generated_split, tmp_path / "b.png", ids=("v1/test-id/999999",)))
     assert not (tmp_path / "b.png").exists()
+
+
+def _predictions(split, path, wrong):
+    """Ground truth, except the tuples at positions ``wrong``: empty masks there."""
+    gt = load_ground_truth(split)
+    with PredictionWriter(path) as w:
+        for i, tid in enumerate(gt.ids):
+            m1, m2 = gt.mask(i, 0), gt.mask(i, 1)
+            w.add(tid, m1 & (i not in wrong), m2 & (i not in wrong))
+    return gt
+
+
+def test_errors_picks_the_wrong_tuples_only_and_the_grid_has_their_rows(generated_split, tmp_path):
+    from scod_bench.core.tuples import IDENTICAL
+    from scod_bench.tools.show import error_ids
+
+    gt = load_ground_truth(generated_split)
+    wrong = {i for i in range(len(gt.ids)) if gt.truth[i] != IDENTICAL}  # empty masks: called identical
+    _predictions(generated_split, tmp_path / "p.jsonl", wrong)
+    assert error_ids(tmp_path / "p.jsonl", generated_split, 10) == [gt.ids[i] for i in sorted(wrong)]
+    hw = show(ShowRequest(generated_split, tmp_path / "e.png", tmp_path / "p.jsonl", sample=10, scale=1, errors=True))
+    assert hw == grid_size(len(wrong), 6, 128, 1)
+
+
+def test_errors_without_any_error_says_there_is_nothing_to_draw(generated_split, tmp_path):
+    _predictions(generated_split, tmp_path / "p.jsonl", set())
+    with pytest.raises(ScodError, match="nothing to draw: every outcome .* is right"):
+        show(ShowRequest(generated_split, tmp_path / "e.png", tmp_path / "p.jsonl", errors=True))
+    assert not (tmp_path / "e.png").exists()

@@ -73,7 +73,7 @@ def cmd_show(args) -> int:
     from scod_bench.tools.show import ShowRequest, show
 
     h, w = show(ShowRequest(args.data, args.out, args.predictions, tuple(args.ids) if args.ids else None,
-                            args.sample, args.seed, args.scale))
+                            args.sample, args.seed, args.scale, args.errors, args.iou_below))
     print(f"wrote {args.out} ({w}x{h} px)")
     return 0
 
@@ -153,6 +153,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     sh.add_argument("--sample", type=int, default=6, help="rows when --ids is not given, balanced over outcomes (default: 6)")
     sh.add_argument("--seed", type=int, default=0, help="sampling seed (default: 0)")
     sh.add_argument("--scale", type=int, default=2, help="pixel scale of each image (default: 2)")
+    sh.add_argument("--errors", action="store_true",
+                    help="with --predictions: only the errors, worst first (wrong outcomes, then moved tuples by "
+                         "pair IoU below --iou-below), at most --sample rows")
+    sh.add_argument("--iou-below", type=float, default=0.5, help="--errors: a moved tuple below this pair IoU is an "
+                                                                  "error (default: 0.5)")
     sh.add_argument("--out", type=Path, required=True, help="PNG to write")
     sh.set_defaults(func=cmd_show)
 

@@ -38,6 +38,23 @@ class ShowRequest:
     """Rows when ``ids`` is not given: taken in turn from each true outcome, reproducibly from ``seed``."""
     seed: int = 0
     scale: int = 2
+    errors: bool = False
+    """Show only the predictions' errors (needs ``predictions``): a wrong outcome, or a moved tuple whose pair
+    IoU is below ``iou_below``; wrong outcomes first, then the lowest IoU, at most ``sample`` rows."""
+    iou_below: float = 0.5
+
+
+def error_ids(predictions: Path, data: Path, limit: int, iou_below: float = 0.5) -> list[str]:
+    """The ids of the worst ``limit`` tuples of a predictions file: wrong outcomes (in split order), then moved
+    tuples by pair IoU below ``iou_below``, lowest first (the evaluator's own per-tuple scores)."""
+    from scod_bench.core.tuples import MOVED
+    from scod_bench.evaluation.evaluate import EvalConfig, evaluate_with_scores
+
+    sc = evaluate_with_scores(predictions, data, EvalConfig(verify_files=False))[1]
+    wrong = [k for k in range(len(sc.ids)) if sc.pred[k] != sc.truth[k]]
+    coarse = sorted((k for k in range(len(sc.ids)) if sc.pred[k] == sc.truth[k] == MOVED
+                     and sc.pair_iou[k] < iou_below), key=lambda k: (sc.pair_iou[k], k))
+    return [sc.ids[k] for k in (wrong + coarse)[:limit]]
 
 
 def grid_size(rows: int, columns: int, resolution: int, scale: int) -> tuple[int, int]:
@@ -106,7 +123,15 @@ def _overlay(rgb: np.ndarray, mask: np.ndarray, colour: tuple[int, int, int]) ->
 
 def render(req: ShowRequest) -> np.ndarray:
     """The grid as an H x W x 3 uint8 RGB image (size: ``grid_size``)."""
-    rows = _rows(Path(req.data), req.ids, req.sample, req.seed)
+    ids = req.ids
+    if req.errors:
+        if req.predictions is None or req.ids:
+            raise ScodError("--errors shows a predictions file's errors: pass --predictions, and no --ids")
+        ids = tuple(error_ids(Path(req.predictions), Path(req.data), req.sample, req.iou_below))
+        if not ids:
+            raise ScodError(f"nothing to draw: every outcome in {req.predictions} is right and every moved tuple's "
+                            f"pair IoU is at least {req.iou_below:g} (raise --iou-below to see the weakest)")
+    rows = _rows(Path(req.data), ids, req.sample, req.seed)
     res = rows[0]["obs1"].shape[0]
     preds = _predictions(Path(req.predictions), {r["id"] for r in rows}, (res, res)) if req.predictions else None
     titles = ["obs1", "obs2", "truth mask1", "truth mask2"] + (["predicted mask1", "predicted mask2"] if preds else [])
