@@ -50,6 +50,7 @@ def test_readme_is_short_and_starts_with_the_two_commands():
 def test_help_texts_render_without_doubled_percent_signs():
     cmds = [[]] + [[c] for c in ("experiment", "procedural", "generate", "download", "publish", "evaluate", "submit",
                                  "leaderboard", "compare", "train", "predict", "new-model", "map", "show", "demo", "verify", "pin", "calibrate",
+                                 "evaluate-all", "curves",
                                  "examples",
                                  "doctor")]
     for cmd in cmds:
