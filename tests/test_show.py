@@ -59,3 +59,19 @@ def test_errors_without_any_error_says_there_is_nothing_to_draw(generated_split,
     with pytest.raises(ScodError, match="nothing to draw: every outcome .* is right"):
         show(ShowRequest(generated_split, tmp_path / "e.png", tmp_path / "p.jsonl", errors=True))
     assert not (tmp_path / "e.png").exists()
+
+
+def test_a_manifest_pointing_outside_its_split_is_refused_and_nothing_is_drawn(generated_split, tmp_path):
+    import json
+    import shutil
+
+    copy = tmp_path / "split"
+    shutil.copytree(generated_split, copy)
+    m = json.loads((copy / "manifest.json").read_text())
+    outside = tmp_path / "elsewhere.parquet"
+    shutil.copy(copy / m["files"][0]["path"], outside)
+    m["files"][0]["path"] = "../elsewhere.parquet"
+    (copy / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ScodError, match="outside the split directory"):
+        show(ShowRequest(copy, tmp_path / "x.png"))
+    assert not (tmp_path / "x.png").exists()

@@ -10,7 +10,6 @@ r·s px images; columns r·s px wide separated by ``PAD`` px.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -66,11 +65,10 @@ def grid_size(rows: int, columns: int, resolution: int, scale: int) -> tuple[int
 def _rows(data: Path, ids: tuple[str, ...] | None, sample: int, seed: int) -> list[dict]:
     import pyarrow.parquet as pq
 
-    manifest_path = data / "manifest.json"
-    if not manifest_path.is_file():
-        raise ScodError(f"{data} has no manifest.json; point --data at a split directory")
-    manifest = json.loads(manifest_path.read_text())
-    tables = [pq.read_table(str(data / e["path"]), columns=["id", "outcome"]) for e in manifest["files"]]
+    from scod_bench.data.manifest import read_manifest, split_files
+
+    shards = split_files(data, read_manifest(data))  # inside data/, listed, nothing unlisted beside them
+    tables = [pq.read_table(str(path), columns=["id", "outcome"]) for path in shards]
     all_ids = [i for t in tables for i in t.column("id").to_pylist()]
     outcomes = [o for t in tables for o in t.column("outcome").to_pylist()]
     if ids:
@@ -91,8 +89,8 @@ def _rows(data: Path, ids: tuple[str, ...] | None, sample: int, seed: int) -> li
                     chosen.append(int(pool.pop(0)))
     want = {all_ids[k] for k in chosen}
     found: dict[str, dict] = {}
-    for e in manifest["files"]:
-        t = pq.read_table(str(data / e["path"]), columns=["id", "obs1", "obs2", "mask1", "mask2", "outcome"])
+    for path in shards:
+        t = pq.read_table(str(path), columns=["id", "obs1", "obs2", "mask1", "mask2", "outcome"])
         for r in range(t.num_rows):
             tid = t.column("id")[r].as_py()
             if tid in want:
