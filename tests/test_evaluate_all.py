@@ -93,3 +93,23 @@ def test_a_file_that_is_not_predictions_is_named(data_root, tmp_path):
     other.write_text('{"name": "x"}\n')
     res = run_cli("evaluate-all", other, "--data", data_root)
     assert res.returncode == 2 and "is not a tuple id" in res.stderr and str(other) in res.stderr
+
+
+def test_with_a_leaderboard_every_split_is_submitted_after_every_file_is_scored(data_root, tmp_path):
+    from scod_bench.evaluation.leaderboard import load
+
+    tid = _truth_predictions(data_root / "test-id", tmp_path / "a.jsonl")
+    gen = _truth_predictions(data_root / "test-gen", tmp_path / "b.jsonl")
+    lb = tmp_path / "lb.json"
+    res = run_cli("evaluate-all", tid, gen, "--data", data_root, "--leaderboard", lb, "--name", "mine",
+                  "--training-data", "none")
+    assert res.returncode == 0, res.stderr
+    mine = [e for e in load(lb)["entries"] if e["method"]["name"] == "mine"]
+    assert sorted(e["dataset"]["split"] for e in mine) == ["test-gen", "test-id"]
+    assert res.stdout.count("added 'mine'") == 2
+
+
+def test_a_leaderboard_without_a_name_is_refused_and_nothing_is_written(data_root, tmp_path):
+    tid = _truth_predictions(data_root / "test-id", tmp_path / "a.jsonl")
+    res = run_cli("evaluate-all", tid, "--data", data_root, "--leaderboard", tmp_path / "lb.json")
+    assert res.returncode == 2 and "pass --name" in res.stderr and not (tmp_path / "lb.json").exists()

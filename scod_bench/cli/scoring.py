@@ -38,12 +38,21 @@ def cmd_evaluate_all(args) -> int:
         check_output_file(args.json)
     elif args.per_tuple:
         raise ScodError("--per-tuple adds the per-tuple results to the --json report; pass --json OUT too")
+    if args.leaderboard is not None and not args.name:
+        raise ScodError("evaluate-all --leaderboard submits every split: pass --name (and submit's other fields)")
     pairs = pair_splits(args.predictions, args.data)
     result = evaluate_all(pairs, EvalConfig(verify_files=not args.no_verify), args.per_tuple)
     print(format_table(result))
     if args.json:
         write_atomic(args.json, json.dumps(result, indent=1) + "\n")
         print(f"report: {args.json}")
+    if args.leaderboard is not None:  # every file scored first: a bad one submits nothing
+        from scod_bench.evaluation.leaderboard import submit
+
+        for p in pairs:
+            entry = submit(_submission(args, p.predictions, p.data), args.leaderboard)
+            print(f"added {entry['method']['name']!r} on {p.split} ({entry['dataset']['size']} tuples, "
+                  f"{entry['track']} track, release {entry['release'] or 'none matched'}) to {args.leaderboard}")
     return 0
 
 
@@ -54,7 +63,7 @@ def _training_data(text: str) -> tuple[str, ...]:
 
 
 def cmd_submit(args) -> int:
-    from scod_bench.evaluation.leaderboard import Method, Submission, backfill_scores, format_metric, submit
+    from scod_bench.evaluation.leaderboard import backfill_scores, format_metric, submit
 
     if args.leaderboard is None:
         args.leaderboard = Path("leaderboard/leaderboard.json")
@@ -68,10 +77,7 @@ def cmd_submit(args) -> int:
         return 0
     if not args.name:
         raise ScodError("submit needs --name (the method name shown on the leaderboard), or --backfill")
-    sub = Submission(args.predictions, args.data,
-                     Method(args.name, args.description, args.url, args.parameters, args.short_name),
-                     args.submitter, args.notes, args.training_data, args.track, args.ablation)
-    entry = submit(sub, args.leaderboard)
+    entry = submit(_submission(args, args.predictions, args.data), args.leaderboard)
     m, d = entry["metrics"], entry["dataset"]
     print(f"added {entry['method']['name']!r} on {d['version']}/{d['split']} ({d['size']} tuples) to "
           f"{args.leaderboard} ({entry['track']} track{', ablation' if entry['ablation'] else ''}, release "
@@ -158,6 +164,35 @@ def cmd_retire(args) -> int:
     return 0
 
 
+def _add_method_args(p: argparse.ArgumentParser) -> None:
+    """What an entry says of its method (``submit``, ``evaluate-all --leaderboard``)."""
+    p.add_argument("--description", default="", help="one-line method description")
+    p.add_argument("--url", default=None, help="code or paper URL")
+    p.add_argument("--parameters", type=int, default=None, help="number of model parameters")
+    p.add_argument("--submitter", default="", help="who submits (name or handle)")
+    p.add_argument("--notes", default="", help="free text: training budget, device...")
+    p.add_argument("--training-data", type=_training_data, default=None, metavar="SPLIT[,SPLIT...]",
+                   help="what the method was trained on: comma-separated split names (e.g. train or "
+                        "train-dr,train-dr-drift) or free-text items; required; 'none' for a method without "
+                        "training")
+    p.add_argument("--track", choices=["standard", "open"], default=None,
+                   help="standard: trained only on the release's official training split(s), model selection on "
+                        "val; open: anything else (default: standard when every --training-data item is an "
+                        "official training split, else open)")
+    p.add_argument("--short-name", default=None,
+                   help="name in tables and charts, at most 40 characters (default: --name if that short)")
+    p.add_argument("--ablation", action="store_true",
+                   help="a variant or training stage of a method: listed with the ablations, not in the main table")
+
+
+def _submission(args, predictions: Path, data: Path):
+    from scod_bench.evaluation.leaderboard import Method, Submission
+
+    return Submission(predictions, data, Method(args.name, args.description, args.url, args.parameters,
+                                                args.short_name),
+                      args.submitter, args.notes, args.training_data, args.track, args.ablation)
+
+
 def _add_leaderboard_arg(p: argparse.ArgumentParser, creates: bool = False) -> None:
     if creates:  # submit: a new file only where it is asked for
         p.add_argument("--leaderboard", type=Path, default=None,
@@ -187,7 +222,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         description="Score predictions files on their splits in one command: each file's split "
                                     "is read from its ids (v1/test-gen/000123) and its split directory is "
                                     "DATA/<split>. Prints one row per split (test splits in table order) and "
-                                    "which of the five test splits were not given.")
+                                    "which of the five test splits were not given; with --leaderboard, submits "
+                                    "each split's result as submit does.")
     ea.add_argument("predictions", type=Path, nargs="+", help="predictions .jsonl files, one per split")
     ea.add_argument("--data", type=Path, required=True,
                     help="directory holding one split directory per split (DATA/test-id/manifest.json, ...)")
@@ -195,6 +231,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help='also write {"splits": {split: evaluate\'s report}, "missing": [...]} here')
     ea.add_argument("--per-tuple", action="store_true", help="with --json: per-tuple results in each report")
     ea.add_argument("--no-verify", action="store_true", help="skip re-hashing the splits' files")
+    ea.add_argument("--leaderboard", type=Path, default=None,
+                    help="also submit each split's result to this leaderboard JSON (created with the paper's rows if "
+                         "missing), with --name and the fields below, as submit does; every file is scored first")
+    ea.add_argument("--name", default=None, help="--leaderboard: the method name shown on the leaderboard")
+    _add_method_args(ea)
     ea.set_defaults(func=cmd_evaluate_all)
 
     cp = sub.add_parser("compare", help="paired comparison of predictions files on the same split (Δ, CIs, p-values)",
@@ -231,23 +272,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     sm.add_argument("--backfill", action="store_true",
                     help="add no entry: attach per-tuple scores to the existing entries with these predictions "
                          "(submitted before scores were kept) if the re-evaluation reproduces their metrics")
-    sm.add_argument("--description", default="", help="one-line method description")
-    sm.add_argument("--url", default=None, help="code or paper URL")
-    sm.add_argument("--parameters", type=int, default=None, help="number of model parameters")
-    sm.add_argument("--submitter", default="", help="who submits (name or handle)")
-    sm.add_argument("--notes", default="", help="free text: training budget, device...")
-    sm.add_argument("--training-data", type=_training_data, default=None, metavar="SPLIT[,SPLIT...]",
-                    help="what the method was trained on: comma-separated split names (e.g. train or "
-                         "train-dr,train-dr-drift) or free-text items; required; 'none' for a method without "
-                         "training")
-    sm.add_argument("--track", choices=["standard", "open"], default=None,
-                    help="standard: trained only on the release's official training split(s), model selection on "
-                         "val; open: anything else (default: standard when every --training-data item is an "
-                         "official training split, else open)")
-    sm.add_argument("--short-name", default=None,
-                    help="name in tables and charts, at most 40 characters (default: --name if that short)")
-    sm.add_argument("--ablation", action="store_true",
-                    help="a variant or training stage of a method: listed with the ablations, not in the main table")
+    _add_method_args(sm)
     _add_leaderboard_arg(sm, creates=True)
     sm.set_defaults(func=cmd_submit)
 
