@@ -113,3 +113,19 @@ def test_a_leaderboard_without_a_name_is_refused_and_nothing_is_written(data_roo
     tid = _truth_predictions(data_root / "test-id", tmp_path / "a.jsonl")
     res = run_cli("evaluate-all", tid, "--data", data_root, "--leaderboard", tmp_path / "lb.json")
     assert res.returncode == 2 and "pass --name" in res.stderr and not (tmp_path / "lb.json").exists()
+
+
+def test_predict_over_several_splits_writes_one_file_per_split_that_evaluate_all_reads(data_root, tmp_path):
+    from pathlib import Path
+
+    ckpt = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints" / "naive.pt"
+    out = tmp_path / "preds"
+    res = run_cli("predict", "--checkpoint", ckpt, "--data", data_root / "test-id", data_root / "test-gen",
+                  "--out", out, "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["test-gen.jsonl", "test-id.jsonl"]
+    ev = run_cli("evaluate-all", *sorted(out.iterdir()), "--data", data_root)
+    assert ev.returncode == 0 and [x.split()[0] for x in ev.stdout.splitlines()[1:3]] == ["test-id", "test-gen"]
+    bad = run_cli("predict", "--checkpoint", ckpt, "--data", data_root / "test-id", data_root / "test-gen",
+                  "--out", tmp_path / "one.jsonl")
+    assert bad.returncode == 2 and "--out is a directory" in bad.stderr and not (tmp_path / "one.jsonl").exists()

@@ -41,11 +41,32 @@ def cmd_train(args) -> int:
 def cmd_predict(args) -> int:
     from scod_bench.models.predict import PredictRequest, predict
 
-    res = predict(PredictRequest(args.model, args.checkpoint, args.data, args.out, args.swap, args.batch_size,
-                                 args.device, args.threads, args.tta), progress=not args.quiet)
-    views = "" if res["tta"] == "none" else f", test-time views {res['tta']}"
-    print(f"{args.out}: {res['tuples']} predictions by {res['model']}{views} ({res['ms_per_pair']:.1f} ms per pair)")
+    for data, out in _predict_targets(args.data, args.out):
+        res = predict(PredictRequest(args.model, args.checkpoint, data, out, args.swap, args.batch_size,
+                                     args.device, args.threads, args.tta), progress=not args.quiet)
+        views = "" if res["tta"] == "none" else f", test-time views {res['tta']}"
+        print(f"{out}: {res['tuples']} predictions by {res['model']}{views} ({res['ms_per_pair']:.1f} ms per pair)")
     return 0
+
+
+def _predict_targets(data: list[Path], out: Path) -> list[tuple[Path, Path]]:
+    """(split directory, predictions file) pairs: one --data writes --out; several write OUT/<split>.jsonl."""
+    from scod_bench.core.errors import ScodError
+    from scod_bench.data.manifest import read_manifest
+
+    if len(data) == 1:
+        return [(data[0], out)]
+    if out.suffix == ".jsonl" or out.is_file():
+        raise ScodError(f"with {len(data)} --data splits, --out is a directory (OUT/<split>.jsonl), not {out}")
+    targets, seen = [], {}
+    for d in data:
+        split = str(read_manifest(d).get("split"))
+        if split in seen:
+            raise ScodError(f"--data {seen[split]} and {d} are both split {split}; pass one directory per split")
+        seen[split] = d
+        targets.append((d, out / f"{split}.jsonl"))
+    out.mkdir(parents=True, exist_ok=True)
+    return targets
 
 
 def cmd_calibrate(args) -> int:
@@ -108,8 +129,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "predictions format; --swap also runs it on (obs2, obs1).")
     pr.add_argument("--model", default=None, help="model name (optional with --checkpoint, which names its model)")
     pr.add_argument("--checkpoint", type=Path, default=None, help="RUN_DIR/model.pt or a step checkpoint")
-    pr.add_argument("--data", type=Path, required=True, help="split directory")
-    pr.add_argument("--out", type=Path, required=True, help="predictions .jsonl to write")
+    pr.add_argument("--data", type=Path, nargs="+", required=True,
+                    help="split directory, or several (then --out is a directory: OUT/<split>.jsonl each)")
+    pr.add_argument("--out", type=Path, required=True,
+                    help="predictions .jsonl to write (a directory with several --data; evaluate-all reads them)")
     pr.add_argument("--swap", action="store_true", help="also predict on swapped inputs (order-swap consistency)")
     pr.add_argument("--tta", choices=VIEW_SETS, default=None,
                     help="test-time views averaged with the plain one: flip (mirrored), swap (inputs in the other "
