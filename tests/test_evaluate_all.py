@@ -129,3 +129,19 @@ def test_predict_over_several_splits_writes_one_file_per_split_that_evaluate_all
     bad = run_cli("predict", "--checkpoint", ckpt, "--data", data_root / "test-id", data_root / "test-gen",
                   "--out", tmp_path / "one.jsonl")
     assert bad.returncode == 2 and "--out is a directory" in bad.stderr and not (tmp_path / "one.jsonl").exists()
+
+
+def test_predict_over_several_splits_refuses_a_manifest_whose_split_name_is_a_path(data_root, tmp_path):
+    import json
+    from pathlib import Path
+
+    evil = tmp_path / "evil"
+    shutil.copytree(data_root / "test-gen", evil)
+    m = json.loads((evil / "manifest.json").read_text())
+    m["split"] = "../../outside"
+    (evil / "manifest.json").write_text(json.dumps(m))
+    ckpt = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints" / "naive.pt"
+    res = run_cli("predict", "--checkpoint", ckpt, "--data", data_root / "test-id", evil, "--out", tmp_path / "p",
+                  "--quiet")
+    assert res.returncode == 2 and "not a split name" in res.stderr
+    assert not (tmp_path / "outside.jsonl").exists() and not (tmp_path / "p").exists()

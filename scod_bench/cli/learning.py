@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -60,7 +61,10 @@ def _predict_targets(data: list[Path], out: Path) -> list[tuple[Path, Path]]:
         raise ScodError(f"with {len(data)} --data splits, --out is a directory (OUT/<split>.jsonl), not {out}")
     targets, seen = [], {}
     for d in data:
-        split = str(read_manifest(d).get("split"))
+        split = read_manifest(d).get("split")
+        if not (isinstance(split, str) and re.fullmatch(r"[a-z0-9][a-z0-9-]{0,63}", split)):
+            raise ScodError(f"{d}/manifest.json names its split {str(split)[:80]!r}, not a split name like test-id; "
+                            "generate or download the split again")
         if split in seen:
             raise ScodError(f"--data {seen[split]} and {d} are both split {split}; pass one directory per split")
         seen[split] = d
