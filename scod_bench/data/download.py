@@ -265,12 +265,12 @@ def download_split(req: DownloadRequest, progress: bool = True) -> dict[str, Any
     out = Path(req.out)
     _pinned_first(req)
     fetcher, cleanup = _fetcher_for(req)
-    out.mkdir(parents=True, exist_ok=True)
-    _no_link(out / "manifest.json").unlink(missing_ok=True)  # present again only once everything verifies
-    _no_link(out / "data")
     try:
+        out.mkdir(parents=True, exist_ok=True)
+        _no_link(out / "manifest.json").unlink(missing_ok=True)  # present again only once everything verifies
+        _no_link(out / "data")
         manifest, entries = _fetch_manifest(fetcher, req, out)
-        if (out / "data").exists() and (_no_link(out / "data").is_file()):
+        if (out / "data").is_file():
             raise DownloadError(f"{out / 'data'} is a file, not the shards' folder; remove it and run again")
         reused = 0
         bar = tqdm(total=sum(e["bytes"] for _, e in entries), unit="B", unit_scale=True, disable=not progress,
