@@ -35,15 +35,15 @@ class SplitPredictions:
 def predictions_split(path: Path) -> str:
     """The split named by the first id of a predictions file; PredictionError if there is none."""
     try:
-        with open(path, "rb") as f:
-            raw = next((line for line in f if line.strip()), b"")
+        with open(path, "rb") as f:  # at most 1 MiB of the first non-blank line is read
+            raw = next((line for line in iter(lambda: f.readline(1 << 20), b"") if line.strip()), b"")
     except IsADirectoryError:
         raise PredictionError(f"predictions file {path} is a directory; pass the .jsonl files") from None
     except OSError as exc:
         raise PredictionError(f"predictions file {path} cannot be read ({exc.strerror})") from None
-    found = _ID.search(raw[:1 << 20])
     if not raw.strip():
         raise PredictionError(f"predictions file {path} is empty (expected one JSON object per line)")
+    found = _ID.search(raw)
     form = _ID_FORM.match(found.group(1).decode("utf-8", "replace")) if found else None
     if form is None:
         what = shown(found.group(1).decode("utf-8", "replace")) if found else "no \"id\""
