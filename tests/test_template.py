@@ -86,3 +86,34 @@ def test_the_scaffold_readme_names_no_path_that_exists_only_in_a_clone_of_the_re
     write_template("tiny-net", tmp_path / "tiny")
     commands = [ln for ln in (tmp_path / "tiny" / "README.md").read_text().splitlines() if ln.startswith("scod-bench")]
     assert commands and not any("baselines/" in ln for ln in commands)
+
+
+def _train_tiny(tmp_path: Path, split: Path, out: Path) -> None:
+    write_template("tiny-net", tmp_path / "tiny")
+    cfg = json.loads((tmp_path / "tiny" / "tiny_net.json").read_text())
+    cfg["train"].update(steps=1, batch_size=2, val_every=0, threads=1)
+    (tmp_path / "tiny" / "tiny_net.json").write_text(json.dumps(cfg))
+    _cli("train", "--model", f"{tmp_path / 'tiny' / 'tiny_net.py'}:TinyNet", "--config",
+         tmp_path / "tiny" / "tiny_net.json", "--data", split, "--out", out, "--quiet")
+
+
+def test_a_folder_holding_a_model_file_and_its_run_predicts_after_it_moves(tmp_path, generated_split):
+    import shutil
+
+    _train_tiny(tmp_path, generated_split, tmp_path / "tiny" / "runs" / "first")
+    shutil.move(tmp_path / "tiny", tmp_path / "elsewhere")
+    r = _cli("predict", "--checkpoint", tmp_path / "elsewhere" / "runs" / "first" / "model.pt", "--data",
+             generated_split, "--out", tmp_path / "p.jsonl", "--quiet")
+    assert str(tmp_path / "elsewhere" / "tiny_net.py") in r.stdout
+    assert len((tmp_path / "p.jsonl").read_text().splitlines()) == 4
+
+
+def test_a_model_file_edited_after_training_is_named_rather_than_loaded_silently(tmp_path, generated_split):
+    from scod_bench.models.checkpoint import load_model
+
+    _train_tiny(tmp_path, generated_split, tmp_path / "run")
+    model_file = tmp_path / "tiny" / "tiny_net.py"
+    model_file.write_text(model_file.read_text() + "\n# edited\n")
+    with pytest.raises(ConfigError, match="has changed since checkpoint .* was saved"):
+        load_model(None, tmp_path / "run" / "model.pt")
+    assert load_model(f"{model_file}:TinyNet", tmp_path / "run" / "model.pt")[0] is not None

@@ -1,12 +1,16 @@
 """Checkpoints shared by training, prediction and the tools (torch, no simulator).
 
 A portable checkpoint is a dict ``{"format", "model", "model_config", "state_dict", "step"}``
-of tensors and primitives, loaded with ``torch.load(..., weights_only=True)``.
+of tensors and primitives, loaded with ``torch.load(..., weights_only=True)``. A checkpoint of a
+``FILE.py:Class`` model also holds ``"model_file": {"relative": str, "sha256": str}``: the file's path
+relative to the checkpoint's folder and its SHA-256, so a folder that holds both the model file and its
+runs can move and still predict. The source itself is never stored (loading a checkpoint runs no code).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 from pathlib import Path
 from typing import Any
@@ -21,9 +25,12 @@ CHECKPOINT_FORMAT = "scod-bench-checkpoint-1"
 
 
 def save_atomic(obj: Any, path: Path) -> None:
+    """Write ``obj`` to ``path`` (temp + rename); a file model's checkpoint gets its ``model_file`` record."""
     import torch
 
     path.parent.mkdir(parents=True, exist_ok=True)
+    if isinstance(obj, dict) and isinstance(obj.get("model"), str) and is_file_model(obj["model"]):
+        obj = {**obj, **_model_file_record(obj["model"], path)}
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     torch.save(obj, tmp)
     os.replace(tmp, path)
@@ -33,6 +40,34 @@ def model_checkpoint(model_name: str, model, step: int) -> dict[str, Any]:
     """The portable checkpoint: weights and config only."""
     return {"format": CHECKPOINT_FORMAT, "model": model_name, "model_config": dataclasses.asdict(model.cfg),
             "state_dict": model.state_dict(), "step": step}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _model_file_record(spec: str, checkpoint: Path) -> dict[str, Any]:
+    """``{"model": absolute spec, "model_file": {...}}`` for a file model saved at ``checkpoint``."""
+    file, cls = file_model_parts(spec)
+    if not file.is_file():
+        return {}
+    file = file.resolve()
+    rel = os.path.relpath(file, Path(checkpoint).resolve().parent)
+    return {"model": f"{file}:{cls}", "model_file": {"relative": Path(rel).as_posix(), "sha256": _sha256(file)}}
+
+
+def _locate_model_file(ckpt: dict[str, Any], checkpoint: Path) -> str:
+    """The stored ``FILE.py:Class`` spec, or the same file found relative to the checkpoint after a move."""
+    stored = ckpt["model"]
+    record = ckpt.get("model_file")
+    if not isinstance(record, dict) or not isinstance(record.get("relative"), str):
+        return stored
+    file, cls = file_model_parts(stored)
+    moved = Path(checkpoint).resolve().parent / record["relative"]
+    for candidate in (file, moved):
+        if candidate.is_file() and _sha256(candidate) == record.get("sha256"):
+            return f"{candidate.resolve()}:{cls}"
+    return f"{moved.resolve()}:{cls}" if moved.is_file() and not file.is_file() else stored
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -47,7 +82,14 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         raise ScodError(f"checkpoint {p} cannot be loaded with weights_only=True ({exc})") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
         raise ScodError(f"{p} is not a scod-bench checkpoint (format {CHECKPOINT_FORMAT})")
+    if isinstance(ckpt.get("model"), str) and is_file_model(ckpt["model"]):
+        ckpt["model"] = _locate_model_file(ckpt, p)
     return ckpt
+
+
+def _changed(ckpt: dict[str, Any], spec: str) -> bool:
+    record = ckpt.get("model_file")
+    return isinstance(record, dict) and _sha256(file_model_parts(spec)[0]) != record.get("sha256")
 
 
 def load_model(name: str | None, checkpoint: str | Path | None, overrides: dict[str, Any] | None = None):
@@ -66,6 +108,9 @@ def load_model(name: str | None, checkpoint: str | Path | None, overrides: dict[
         where, cls = file_model_parts(stored)
         raise ConfigError(f"checkpoint {checkpoint} holds a {cls} from {where}, which is not there any more; "
                           f"pass --model PATH/TO/FILE.py:{cls} where the file is now")
+    if name is None and is_file_model(stored) and _changed(ckpt, stored):
+        raise ConfigError(f"{file_model_parts(stored)[0]} has changed since checkpoint {checkpoint} was saved "
+                          f"(SHA-256 differs); pass --model {stored} to load these weights into it anyway")
     model = build_model(name if moved else stored, {**ckpt["model_config"], **(overrides or {})})
     model.load_state_dict(ckpt["state_dict"])
     if ckpt.get("postprocess"):  # fitted by scod-bench calibrate; predict applies it

@@ -273,7 +273,7 @@ def step_precision(device: str, tcfg: TrainConfig) -> str:
 def _load_init(req: TrainRequest, model) -> None:
     """Copy the weights of ``req.init`` into ``model``; refuse another model or config."""
     ckpt = load_checkpoint(req.init)
-    if ckpt["model"] != req.model or ckpt["model_config"] != dataclasses.asdict(model.cfg):
+    if not same_model(ckpt["model"], req.model) or ckpt["model_config"] != dataclasses.asdict(model.cfg):
         raise ConfigError(f"--init {req.init} holds {ckpt['model']} with config {ckpt['model_config']}; this run "
                           f"builds {req.model} with {dataclasses.asdict(model.cfg)} (use the same --model and "
                           "model config)")
