@@ -95,3 +95,13 @@ def test_examples_writes_one_unambiguous_experiment_per_outcome_and_reuses_them(
     r = run_cli("examples", "--out", out)
     assert r.returncode == 0 and "reusing" in r.stderr
     assert (out / "moved" / "meta.json").stat().st_mtime_ns == stamp
+
+
+@pytest.mark.parametrize("command", ["train", "predict"])
+def test_model_help_names_every_registered_model(command):
+    from scod_bench.models import list_models
+
+    r = run_cli(command, "--help")
+    assert r.returncode == 0, r.stderr
+    flat = " ".join(r.stdout.split())
+    assert all(f"{name}," in flat or f"{name})" in flat for name in list_models())

@@ -3,6 +3,7 @@
 import dataclasses
 import hashlib
 import json
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -399,7 +400,9 @@ def test_an_interrupted_training_names_its_last_checkpoint_and_the_resume_hint(t
     os.kill(proc.pid, signal.SIGINT)
     err = proc.communicate(timeout=120)[1]
     assert proc.returncode == 130, err
-    assert "interrupted; last checkpoint: step" in err and "plus --resume" in err
-    resumed = subprocess.run([c for c in _train_cmd(generated_split, out, cfg) if c != "--quiet"] + ["--resume"],
+    assert "interrupted; last checkpoint: step" in err
+    printed = shlex.split(err.split("continue with:\n")[1].splitlines()[0])
+    assert printed[:2] == ["scod-bench", "train"] and "--resume" in printed
+    resumed = subprocess.run([sys.executable, "-m", "scod_bench.cli", *[c for c in printed[1:] if c != "--quiet"]],
                              capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0 and f"resumed {out} at step" in resumed.stderr, resumed.stderr

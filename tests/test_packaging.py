@@ -38,8 +38,7 @@ def test_wheel_ships_split_specs_and_schemas(wheel_site):
     got = _run_installed(wheel_site, code)
     assert got["module"].startswith(str(wheel_site))
     assert got["specs"] == "split_specs" and "generation" in got["module"]
-    assert set(got["splits"]) == {"train", "train-dr", "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small", "train-mix", "val", "test-id", "test-gen", "test-gen-scene",
-                                  "test-gen-object", "test-gen-fov"}
+    assert set(got["splits"]) == {p.stem for p in (REPO / "splits" / "v1").glob("*.json")} - {"release"}
     assert got["variants"] == ["res256"] and got["res256"] == 256
     assert got["schemas"] == ["object", "scod-bench leaderboard"]
 

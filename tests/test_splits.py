@@ -7,14 +7,19 @@ import pytest
 
 from scod_bench.core.errors import ConfigError
 from scod_bench.core.spec_paths import splits_dir
+from scod_bench.core.split_roles import splits_with_role
 from scod_bench.generation.splits import list_splits, list_variants, load_spec, plan_tuple, target_outcome
 
-V1 = ["train", "train-dr", "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small", "train-mix", "val", "test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov"]
+V1 = {"training": ["train", "train-dr", "train-dr-blocked", "train-dr-drift", "train-dr-nudge", "train-dr-nudge-small",
+                   "train-mix"],
+      "validation": ["val"],
+      "test": ["test-id", "test-gen", "test-gen-scene", "test-gen-object", "test-gen-fov"]}
+"""v1's splits by role, test splits in table order (what the specs must say)."""
 
 
 def test_all_v1_splits_exist_and_load():
-    assert sorted(list_splits("v1")) == sorted(V1)
-    for name in V1:
+    assert sorted(list_splits("v1")) == sorted(sum(V1.values(), []))
+    for name in list_splits("v1"):
         spec = load_spec(name)
         assert spec.sizes["mini"] < spec.sizes["full"]
 
@@ -27,9 +32,18 @@ def test_generalization_splits_change_exactly_their_factor():
     assert fov.fov_deg == 90 and fov.object_set == base.object_set and fov.scene_families == base.scene_families
 
 
-def test_test_id_layouts_are_held_out_from_training_layouts():
-    train, test = load_spec("train"), load_spec("test-id")
-    assert train.layout_seeds[1] <= test.layout_seeds[0]
+def test_every_v1_spec_states_the_role_of_its_split():
+    for role, names in V1.items():
+        assert list(splits_with_role(role)) == names
+
+
+def test_every_test_split_holds_out_its_layouts_from_every_training_and_validation_split():
+    for test in splits_with_role("test"):
+        t = load_spec(test)
+        for seen in (*splits_with_role("training"), *splits_with_role("validation")):
+            s = load_spec(seen)
+            if set(s.scene_families) & set(t.scene_families):
+                assert s.layout_seeds[1] <= t.layout_seeds[0] or t.layout_seeds[1] <= s.layout_seeds[0], (test, seen)
 
 
 def test_targets_are_balanced_in_every_prefix():
@@ -84,3 +98,16 @@ def test_an_sc_experiment_split_refuses_a_procedural_only_change(tmp_path, monke
     monkeypatch.setenv("SCOD_SPLITS_DIR", str(tmp_path))
     with pytest.raises(ConfigError, match=f"{field} applies to procedural splits only"):
         load_spec(split)
+
+
+def test_the_datasheet_describes_each_split_once_as_its_spec_says():
+    text = (splits_dir().parent / "DATASHEET.md").read_text()
+    rows = {ln.split("`")[1]: [c.strip() for c in ln.split("|")[1:-1]] for ln in text.splitlines()
+            if ln.startswith("| `") and ln.count("|") == 10}
+    assert sorted(rows) == sorted(list_splits("v1"))
+    for name, (_, role, families, seeds, _, objects, fov, mini, full) in rows.items():
+        spec, raw = load_spec(name), json.loads((splits_dir() / "v1" / f"{name}.json").read_text())
+        assert role == raw["role"] and families == ", ".join(spec.scene_families), name
+        assert seeds == f"{spec.layout_seeds[0]}–{spec.layout_seeds[1] - 1}" and objects == spec.object_set, name
+        assert (mini, full) == (f"{spec.sizes['mini']:,}", f"{spec.sizes['full']:,}"), name
+        assert fov.startswith(f"{spec.fov_deg:g}°") or "per tuple" in fov, name

@@ -1,5 +1,5 @@
-"""The three-command path for a new architecture, end to end on a real split: new-model -> train -> predict ->
-submit -> compare with naive subtraction."""
+"""The scaffold of a new architecture (``scod-bench new-model``) and its checkpoints; the whole path from it to
+a leaderboard entry runs in test_compare_your_architecture.py."""
 
 import json
 import subprocess
@@ -19,27 +19,6 @@ def _cli(*args, cwd=None):
                        timeout=600, cwd=cwd)
     assert r.returncode == 0, r.stderr
     return r
-
-
-def test_a_new_model_trains_predicts_submits_and_compares_with_naive(tmp_path, generated_split):
-    _cli("new-model", "tiny-net", "--out", tmp_path / "tiny")
-    cfg = json.loads((tmp_path / "tiny" / "tiny_net.json").read_text())
-    cfg["train"].update(steps=2, batch_size=2, val_every=0, threads=1)
-    (tmp_path / "tiny" / "tiny_net.json").write_text(json.dumps(cfg))
-    _cli("train", "--model", f"{tmp_path / 'tiny' / 'tiny_net.py'}:TinyNet", "--config", tmp_path / "tiny" / "tiny_net.json",
-         "--data", generated_split, "--out", tmp_path / "run", "--quiet")
-    _cli("predict", "--checkpoint", tmp_path / "run" / "model.pt", "--data", generated_split,
-         "--out", tmp_path / "tiny.jsonl", "--swap", "--quiet")
-    _cli("predict", "--checkpoint", REPO / "baselines" / "checkpoints" / "naive.pt", "--data", generated_split,
-         "--out", tmp_path / "naive.jsonl", "--swap", "--quiet")
-    board = tmp_path / "lb.json"
-    _cli("submit", tmp_path / "tiny.jsonl", "--data", generated_split, "--name", "Tiny Net", "--leaderboard", board,
-         "--training-data", "train")
-    assert any(e["method"]["name"] == "Tiny Net" for e in json.loads(board.read_text())["entries"])
-    r = _cli("compare", tmp_path / "naive.jsonl", tmp_path / "tiny.jsonl", "--data", generated_split,
-             "--names", "naive", "tiny-net", "--resamples", "200", "--json", tmp_path / "cmp.json")
-    assert "tiny-net  vs  naive" in r.stdout
-    assert json.loads((tmp_path / "cmp.json").read_text())["comparisons"][0]["b"] == "tiny-net"
 
 
 def test_the_template_refuses_a_bad_name_and_never_overwrites(tmp_path):

@@ -8,6 +8,28 @@ from pathlib import Path
 from scod_bench.core.errors import ScodError
 
 
+class LazyHelp(str):
+    """A help text made only when ``--help`` prints it (argparse expands every help text with ``%``), so a
+    parser can name what is expensive to list, such as the registered models, at no cost to other commands."""
+
+    def __new__(cls, make):
+        text = super().__new__(cls, "(computed when --help prints it)")
+        text._make = make
+        return text
+
+    def __mod__(self, params):
+        return self._make() % params
+
+
+def model_help(prefix: str = "") -> LazyHelp:
+    """``--model`` help naming every registered model (``scod_bench.models.list_models()``)."""
+    def make() -> str:
+        from scod_bench.models import list_models
+
+        return f"{prefix}a registered model ({', '.join(list_models())}) or FILE.py:Class".replace("%", "%%")
+    return LazyHelp(make)
+
+
 def add_scene_args(p: argparse.ArgumentParser, out_help: str = "output directory (must not exist)") -> None:
     p.add_argument("--scene-family", default="apartment", help="scene family id (default: apartment)")
     p.add_argument("--scene-seed", type=int, default=0, help="layout seed within the family (default: 0)")

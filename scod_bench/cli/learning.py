@@ -9,6 +9,8 @@ from pathlib import Path
 
 from scod_bench.models.tta import VIEW_SETS
 
+from .common import model_help
+
 
 def cmd_train(args) -> int:
     from scod_bench.models.train import TrainRequest, config_model, read_config_file, train
@@ -27,8 +29,8 @@ def cmd_train(args) -> int:
 
         step = last_checkpoint_step(args.out)
         saved = f"last checkpoint: step {step:,}" if step is not None else "no checkpoint yet (it restarts at step 0)"
-        print(f"scod-bench train: interrupted; {saved} in {args.out}/checkpoints; continue with the same command "
-              "plus --resume", file=sys.stderr)
+        print(f"scod-bench train: interrupted; {saved} in {args.out}/checkpoints; continue with:\n  "
+              f"{resume_command(args)}", file=sys.stderr)
         return 130
     val = res["val"] or {}
     summary = ", ".join(f"{k} {v:.3f}" for k, v in val.items() if isinstance(v, float))
@@ -37,6 +39,21 @@ def cmd_train(args) -> int:
     print(f"{args.out}: {res['step']} steps, final loss {res['loss']}; last val: {summary or 'not run'}; "
           f"weights {res['model_path']}{chosen}")
     return 0
+
+
+def resume_command(args) -> str:
+    """The ``scod-bench train ... --resume`` command that continues the run ``args`` started."""
+    import shlex
+
+    words = ["scod-bench", "train"]
+    for flag, value in (("--model", args.model), ("--config", args.config), ("--data", args.data),
+                        ("--val", args.val), ("--steps", args.steps), ("--batch-size", args.batch_size),
+                        ("--out", args.out), ("--init", args.init)):
+        if value is not None:
+            words += [flag, str(value)]
+    if args.device != "cpu":
+        words += ["--device", args.device]
+    return shlex.join(words + ["--resume"] + (["--quiet"] if args.quiet else []))
 
 
 def cmd_predict(args) -> int:
@@ -112,7 +129,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "logits), checkpoints every N steps, --resume after a kill, validation with "
                                     "the evaluator's metrics, RUN_DIR/metrics.jsonl. Models without parameters "
                                     "(naive) are fitted on --val instead.")
-    tr.add_argument("--model", default=None, help="(optional when --config names its model_name) a registered model (naive, aligned-subtraction, diff-unet[-small], flownet-s[-small], flownet-s-small-diff, raft[-small], raft-small-diff) or FILE.py:Class")
+    tr.add_argument("--model", default=None, help=model_help("(optional when --config names its model_name) "))
     tr.add_argument("--data", type=Path, required=True, help="train split directory")
     tr.add_argument("--val", type=Path, default=None, help="val split directory (validation, and fitting naive)")
     tr.add_argument("--config", type=Path, default=None,
@@ -131,7 +148,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr = sub.add_parser("predict", help="write predictions (JSONL, RLE masks) of a model on a split",
                         description="Run a model over every tuple of a split and write the evaluator's "
                                     "predictions format; --swap also runs it on (obs2, obs1).")
-    pr.add_argument("--model", default=None, help="model name (optional with --checkpoint, which names its model)")
+    pr.add_argument("--model", default=None, help=model_help("(optional with --checkpoint, which names its model) "))
     pr.add_argument("--checkpoint", type=Path, default=None, help="RUN_DIR/model.pt or a step checkpoint")
     pr.add_argument("--data", type=Path, nargs="+", required=True,
                     help="split directory, or several (then --out is a directory: OUT/<split>.jsonl each)")

@@ -16,7 +16,6 @@ Protocol ``PROTOCOL`` (bump it when any rule below changes):
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any

@@ -79,7 +79,12 @@ def evaluate_all(pairs: list[SplitPredictions], cfg: EvalConfig = EvalConfig(),
         if per_tuple:
             report["tuples"] = scores.records()
         reports[p.split] = report
-    return {"splits": reports, "missing": [s for s in TEST_SPLITS if s not in reports]}
+    return {"splits": reports, "missing": missing_test_splits(list(reports))}
+
+
+def missing_test_splits(given: list[str]) -> list[str]:
+    """The release's test splits (table order) that are not in ``given``."""
+    return [s for s in TEST_SPLITS if s not in given]
 
 
 def format_table(result: dict[str, Any]) -> str:

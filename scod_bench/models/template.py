@@ -17,6 +17,7 @@ from pathlib import Path
 
 from scod_bench.core.atomic import write_atomic
 from scod_bench.core.errors import ConfigError
+from scod_bench.core.split_roles import TEST_SPLITS
 
 _MODEL = '''"""{title}: a mask model for scod-bench (written by `scod-bench new-model {name}`).
 
@@ -61,20 +62,24 @@ _README = '''# {title}
 
 A mask model for the scod-bench benchmark, started with `scod-bench new-model {name}`.
 Edit `{file}` (the network, its Config and its recipe) and `{config}` (the training run).
+The scod-bench documentation walks the same path step by step ("Compare your architecture").
 
 ```bash
-# train (a split directory from `scod-bench generate --split train --size 4000`, validation on mini val)
-scod-bench train --model {dir}/{file}:{cls} --config {dir}/{config} --data DATA/train --val DATA/val --out runs/{name}
-# predict a test split, also on swapped inputs (order-swap consistency)
-scod-bench predict --checkpoint runs/{name}/model.pt --data DATA/test-id --out {name}-test-id.jsonl --swap
-# score it and add it to a leaderboard
-scod-bench submit {name}-test-id.jsonl --data DATA/test-id --name "{title}" --leaderboard leaderboard/leaderboard.json --training-data train
+# the splits: mini (400 training tuples, 60 for val and each test split), or --size full
+TESTS="{tests}"
+for s in train-mix val $TESTS; do scod-bench generate --split $s --size mini --out DATA/$s --workers 2 && scod-bench verify DATA/$s; done
+# train; runs/{name}/model.pt is the best validation pass (Ctrl-C names the command that resumes it)
+scod-bench train --model {dir}/{file}:{cls} --config {dir}/{config} --data DATA/train-mix --val DATA/val --out runs/{name}
+# predict the five test splits, also on swapped inputs (order-swap consistency): predictions/{name}/<split>.jsonl
+scod-bench predict --checkpoint runs/{name}/model.pt --swap --data $(for s in $TESTS; do echo DATA/$s; done) --out predictions/{name}
+# score all five in one table, and add them to a leaderboard (leaderboard.json with its scores/ folder)
+scod-bench evaluate-all predictions/{name}/*.jsonl --data DATA --leaderboard leaderboard/leaderboard.json --name "{title}" --training-data train-mix
 # compare it with the training-free floor on the same tuples (paired bootstrap, McNemar, Holm): aligned
 # subtraction, fitted on val here (no weights to download; a clone of scod-bench also ships it fitted, as
 # baselines/checkpoints/aligned-subtraction.pt)
-scod-bench train --model aligned-subtraction --data DATA/train --val DATA/val --out runs/aligned-subtraction
-scod-bench predict --checkpoint runs/aligned-subtraction/model.pt --data DATA/test-id --out aligned-test-id.jsonl --swap
-scod-bench compare aligned-test-id.jsonl {name}-test-id.jsonl --data DATA/test-id --names aligned-subtraction {name} --plot {name}-vs-aligned.png
+scod-bench train --model aligned-subtraction --data DATA/val --val DATA/val --out runs/aligned-subtraction
+scod-bench predict --checkpoint runs/aligned-subtraction/model.pt --swap --data $(for s in $TESTS; do echo DATA/$s; done) --out predictions/aligned
+for s in $TESTS; do scod-bench compare predictions/{name}/$s.jsonl predictions/aligned/$s.jsonl --data DATA/$s --names {name} aligned-subtraction --plot {name}-vs-aligned-$s.png; done
 ```
 '''
 
@@ -100,5 +105,5 @@ def write_template(name: str, out: str | Path, steps: int = 1500) -> list[Path]:
               "train": {"steps": steps, "batch_size": 8, "checkpoint_every": 100, "val_every": 500, "log_every": 25}}
     texts = [_MODEL.format(title=title, name=name, cls=cls), json.dumps(config, indent=2) + "\n",
              _README.format(title=title, name=name, cls=cls, dir=out.as_posix(), file=f"{stem}.py",
-                            config=f"{stem}.json")]
+                            config=f"{stem}.json", tests=" ".join(TEST_SPLITS))]
     return [write_atomic(p, text) for p, text in zip(files, texts)]

@@ -25,54 +25,21 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
 from scod_bench.core.atomic import write_atomic
 from scod_bench.core.errors import ScodError
 from scod_bench.core.jsonable import to_jsonable
-from scod_bench.core.split_roles import TEST_SPLITS
+from scod_bench.core.split_roles import MAIN_TEST_SPLITS, TEST_SPLITS, VALIDATION_SPLIT
 from scod_bench.data.manifest import sha256_of
 from scod_bench.evaluation.leaderboard import format_metric
+from scod_bench.models.shipped import ShippedCheckpoint, read_index
 
 from .immovable_map import MapConfig
 
 SC_TEST_SPLITS = TEST_SPLITS
-
-
-@dataclass(frozen=True)
-class Baseline:
-    """A shipped checkpoint and how it appears on the leaderboard."""
-
-    model: str
-    """Registry name (``scod_bench.models``)."""
-    checkpoint: str
-    """File name in ``DemoConfig.checkpoints``."""
-    label: str
-    """Leaderboard method name (at most 40 characters: also its short name)."""
-    description: str
-    training_data: tuple[str, ...] = ()
-    """The splits the checkpoint was trained on (its leaderboard track follows from them)."""
-
-
-BASELINES = (
-    Baseline("naive", "naive.pt", "naive subtraction (demo)",
-             "max-channel |obs1-obs2| > tau + 3x3 opening; tau fitted on v1 mini val (baselines/checkpoints)",
-             ("train",)),
-    Baseline("aligned-subtraction", "aligned-subtraction.pt", "aligned subtraction (demo)",
-             "phase-correlation alignment + residual difference + hysteresis + connected components (OpenCV); "
-             "thresholds fitted on v1 mini val (baselines/checkpoints)", ()),
-    Baseline("diff-unet-small-outcome", "diff-unet-small-outcome-mix.pt", "diff-unet small + outcome (demo)",
-             "difference-aware U-Net, width 16, plus an order-invariant outcome head; trained from scratch on "
-             "train-mix (baselines/configs/diff-unet-small-outcome-mix.json)", ("train-mix",)),
-    Baseline("flownet-s-small-diff", "flownet-s-small-diff-mix.pt", "FlowNet-S-mask small + |Δ| input (demo)",
-             "width 0.25, input also |obs1-obs2|; trained from scratch on train-mix "
-             "(baselines/configs/flownet-s-small-diff-mix.json)", ("train-mix",)),
-    Baseline("raft-small-diff", "raft-small-diff-mix.pt", "RAFT-mask small + |Δ| context (demo)",
-             "RAFT-small widths, context also |obs1-obs2|; trained from scratch on train-mix "
-             "(baselines/configs/raft-small-diff-mix.json)", ("train-mix",)),
-)
 
 
 @dataclass(frozen=True)
@@ -81,18 +48,19 @@ class DemoConfig:
     version: str = "v1"
     size: str = "mini"
     """Split size: "mini", "full" or a number of tuples per split."""
-    splits: tuple[str, ...] = ("train", "val", *SC_TEST_SPLITS)
+    splits: tuple[str, ...] = ("train", VALIDATION_SPLIT, *SC_TEST_SPLITS)
     """Splits generated."""
     test_splits: tuple[str, ...] = SC_TEST_SPLITS
     """Splits every baseline is scored on (a subset of ``splits``)."""
     checkpoints: Path = Path("baselines/checkpoints")
-    baselines: tuple[Baseline, ...] = BASELINES
+    baselines: tuple[ShippedCheckpoint, ...] | None = None
+    """The checkpoints run; None: every one of ``checkpoints``/index.json, in its order."""
     workers: int = 2
     """Generation worker processes."""
     threads: int = 2
     """Torch CPU threads for prediction."""
     batch_size: int = 16
-    show_splits: tuple[str, ...] = ("test-id", "test-gen")
+    show_splits: tuple[str, ...] = MAIN_TEST_SPLITS
     """A qualitative grid of the last baseline on each of these splits."""
     show_rows: int = 6
     map_split: str = "test-id"
@@ -138,6 +106,8 @@ class Demo:
     """Runs the steps in order; ``summary`` collects paths, timings and reuse per step."""
 
     def __init__(self, cfg: DemoConfig):
+        if cfg.baselines is None:
+            cfg = replace(cfg, baselines=read_index(cfg.checkpoints))
         self.cfg = cfg
         self.out = Path(cfg.out)
         self.steps = StepRecords(self.out)
@@ -164,14 +134,14 @@ class Demo:
     def manifest_sha(self, split: str) -> str:
         return sha256_of(self.split_dir(split) / "manifest.json")
 
-    def checkpoint(self, b: Baseline) -> Path:
-        p = Path(self.cfg.checkpoints) / b.checkpoint
+    def checkpoint(self, b: ShippedCheckpoint) -> Path:
+        p = Path(self.cfg.checkpoints) / b.file
         if not p.is_file():
             raise ScodError(f"shipped checkpoint {p} is missing; run the demo from the repository root, pass "
                             f"--checkpoints DIR, or train it with the recipe in baselines/README.md")
         return p
 
-    def model(self, b: Baseline):
+    def model(self, b: ShippedCheckpoint):
         if b.model not in self._models:
             from scod_bench.models.checkpoint import load_model
 
@@ -247,10 +217,10 @@ class Demo:
         for line in lines:
             self.say(f"    {line}")
 
-    def _pred_path(self, b: Baseline, split: str) -> Path:
+    def _pred_path(self, b: ShippedCheckpoint, split: str) -> Path:
         return self.out / "predictions" / b.model / f"{split}.jsonl"
 
-    def predict(self, b: Baseline, split: str) -> bool:
+    def predict(self, b: ShippedCheckpoint, split: str) -> bool:
         from scod_bench.models.device import flush_denormals
         from scod_bench.models.predict import write_predictions
 
@@ -297,8 +267,8 @@ class Demo:
             b = next(b for b in self.cfg.baselines if b.model == model)
             params = sum(p.numel() for p in self.model(b).parameters())
             sub = Submission(self._pred_path(b, split), self.split_dir(split),
-                             Method(b.label, b.description, None, int(params)), submitter="scod-bench demo",
-                             notes=f"scod-bench demo, {self.cfg.size} splits, shipped checkpoint {b.checkpoint}",
+                             Method(b.demo_label, b.description, None, int(params)), submitter="scod-bench demo",
+                             notes=f"scod-bench demo, {self.cfg.size} splits, shipped checkpoint {b.file}",
                              training_data=b.training_data)
             submit(sub, path)
             added += 1
@@ -341,7 +311,7 @@ class Demo:
         exp_cfg = ExperimentConfig(scene=scene, camera=CameraConfig(spec.fov_deg, spec.resolution),
                                    actions=ActionConfig(dofs=spec.dofs))
         root = self.out / "map" / f"{scene.family}-{scene.scene_seed}"
-        predictors = {"oracle": "oracle (exact labeller)", **{b.model: b.label for b in self.cfg.baselines}}
+        predictors = {"oracle": "oracle (exact labeller)", **{b.model: b.demo_label for b in self.cfg.baselines}}
         inputs = {"scene": to_jsonable(asdict(scene)), "map": config_meta(self.cfg.map), "generator": GENERATOR_VERSION,
                   "checkpoints": {b.model: sha256_of(self.checkpoint(b)) for b in self.cfg.baselines}}
         self.summary["files"]["map"] = {p: str(root / p / "map.png") for p in predictors}

@@ -457,15 +457,22 @@ def entry_scores(entry: dict[str, Any], base: Path) -> TupleScores | None:
     return read_scores(path)[0]
 
 
+def size_label(dataset: dict[str, Any]) -> str:
+    """What ``--size`` names an entry's split by: its size name (mini, full), or its number of tuples for a
+    split of another size (stored as size name ``custom``)."""
+    name = dataset.get("size_name")
+    return str(dataset["size"]) if name in (None, "", "custom") else str(name)
+
+
 def find_entry(doc: dict[str, Any], split: str, size_name: str, name: str) -> dict[str, Any]:
     """The latest evaluated entry named ``name`` (its method's name or the short name the tables show) on
     (split, size name)."""
     here = [e for e in doc["entries"] if e["kind"] == "evaluated" and e["dataset"]["split"] == split
-            and str(e["dataset"]["size_name"] or e["dataset"]["size"]) == size_name]
+            and size_label(e["dataset"]) == size_name]
     named = [e for e in here if e["method"]["name"] == name] or [e for e in here if e["method"]["short_name"] == name]
     if not named:
         known = ", ".join(sorted({repr(e["method"]["name"]) for e in here})) or "none"
-        raise LeaderboardError(f"no entry named {name!r} on {split} ({size_name}); entries there: {known}")
+        raise LeaderboardError(f"no entry named {name!r} on {split} (size {size_name}); entries there: {known}")
     return max(named, key=lambda e: e["date"])
 
 

@@ -12,7 +12,7 @@ from scod_bench.core.errors import ScodError
 from scod_bench.core.split_roles import MAIN_TEST_SPLITS, TEST_SPLITS
 
 from ..evaluate import HEADLINE
-from .store import LeaderboardError, TRACKS, content_of, entry_scores
+from .store import LeaderboardError, TRACKS, content_of, entry_scores, size_label
 
 
 def size_breakdown(rows: list[dict[str, Any]], path: Path | None) -> tuple[list[str], list[dict[str, Any]]]:
@@ -80,7 +80,7 @@ def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.
                     made.append((e, {"vs": best[0]["method"]["name"], "vs_short": best[0]["method"]["short_name"],
                                      "delta": m["delta"], "ci": m["ci"], "p": m["p"],
                                      "command": f"scod-bench compare --leaderboard {path} --split {d['split']} "
-                                                f"--size {d['size_name'] or d['size']} "
+                                                f"--size {size_label(d)} "
                                                 f"\"{best[0]['method']['name']}\" \"{e['method']['name']}\""}))
             v = e["metrics"]["movable_iou"]["value"]
             if v is not None and (best is None or v > best[0]["metrics"]["movable_iou"]["value"]):
