@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 
 from scod_bench.core.errors import ScodError
+from scod_bench.models import list_models
+from scod_bench.sim.dofs import resolve_dofs
 
 
 class LazyHelp(str):
@@ -24,8 +26,6 @@ class LazyHelp(str):
 def model_help(prefix: str = "") -> LazyHelp:
     """``--model`` help naming every registered model (``scod_bench.models.list_models()``)."""
     def make() -> str:
-        from scod_bench.models import list_models
-
         return f"{prefix}a registered model ({', '.join(list_models())}) or FILE.py:Class".replace("%", "%%")
     return LazyHelp(make)
 
@@ -52,7 +52,6 @@ def scene_configs(args):
     camera = CameraConfig(args.fov, args.resolution)
     camera.validate()
     dofs = tuple(getattr(args, "dofs", None) or ActionConfig().dofs)
-    from scod_bench.sim.dofs import resolve_dofs
 
     resolve_dofs(dofs)
     return scene, ExperimentConfig(scene=scene, camera=camera, actions=ActionConfig(dofs=dofs))

@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from scod_bench.core.atomic import write_atomic
 from scod_bench.core.errors import ScodError
+from scod_bench.data.download import DownloadRequest, download_split
+from scod_bench.data.publish import PublishRequest, publish_split
 
 
 def _parse_shard(text: str) -> tuple[int, int]:
@@ -48,8 +51,6 @@ def _print_verdict(report) -> None:
 
 
 def cmd_download(args) -> int:
-    from scod_bench.data.download import DownloadRequest, download_split
-
     if args.source == "generate":
         return _download_by_generating(args)
     req = DownloadRequest(args.split, args.version, args.size, args.out, args.source, args.endpoint,
@@ -85,7 +86,6 @@ def _download_by_generating(args) -> int:
 def cmd_verify(args) -> int:
     import json
 
-    from scod_bench.core.atomic import write_atomic
     from scod_bench.data.verify import verify_split
 
     report = verify_split(args.split_dir, args.release, args.reference)
@@ -104,8 +104,6 @@ def cmd_pin(args) -> int:
 
 
 def cmd_publish(args) -> int:
-    from scod_bench.data.publish import PublishRequest, publish_split
-
     if (args.to is None) == (args.repo_id is None):
         raise ScodError("give exactly one of --to DIR|hf://OWNER/NAME and --repo-id OWNER/NAME")
     to = args.to or f"hf://{args.repo_id}"

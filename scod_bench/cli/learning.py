@@ -7,6 +7,9 @@ import re
 import sys
 from pathlib import Path
 
+from scod_bench.core.errors import ScodError
+from scod_bench.data.manifest import read_manifest
+from scod_bench.models.template import write_template
 from scod_bench.models.tta import VIEW_SETS
 
 from .common import model_help
@@ -69,9 +72,6 @@ def cmd_predict(args) -> int:
 
 def _predict_targets(data: list[Path], out: Path) -> list[tuple[Path, Path]]:
     """(split directory, predictions file) pairs: one --data writes --out; several write OUT/<split>.jsonl."""
-    from scod_bench.core.errors import ScodError
-    from scod_bench.data.manifest import read_manifest
-
     if len(data) == 1:
         return [(data[0], out)]
     if out.suffix == ".jsonl" or out.is_file():
@@ -114,8 +114,6 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_new_model(args) -> int:
-    from scod_bench.models.template import write_template
-
     for path in write_template(args.name, args.out):
         print(f"wrote {path}")
     print(f"next: see {args.out / 'README.md'} (train, predict, submit, compare)")

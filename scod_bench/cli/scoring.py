@@ -8,11 +8,12 @@ import json
 import sys
 from pathlib import Path
 
+from scod_bench.core.atomic import check_output_file, write_atomic
 from scod_bench.core.errors import ScodError
+from scod_bench.data.manifest import sha256_of
 
 
 def cmd_evaluate(args) -> int:
-    from scod_bench.core.atomic import check_output_file, write_atomic
     from scod_bench.evaluation.evaluate import EvalConfig, evaluate_with_scores, format_report
 
     if args.json:
@@ -30,7 +31,6 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_evaluate_all(args) -> int:
-    from scod_bench.core.atomic import check_output_file, write_atomic
     from scod_bench.evaluation.evaluate import EvalConfig
     from scod_bench.evaluation.evaluate_all import evaluate_all, format_table, pair_splits
 
@@ -88,7 +88,6 @@ def cmd_submit(args) -> int:
 
 
 def cmd_leaderboard(args) -> int:
-    from scod_bench.core.atomic import write_atomic
     from scod_bench.evaluation.leaderboard import load, render
 
     text = render(load(args.leaderboard), args.format, args.sort, path=Path(args.leaderboard), page=args.page,
@@ -102,7 +101,6 @@ def cmd_leaderboard(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from scod_bench.core.atomic import check_output_file, write_atomic
     from scod_bench.evaluation.compare import CompareConfig, compare_methods, format_comparison, plot_comparison
     from scod_bench.evaluation.evaluate import EvalConfig
     from scod_bench.evaluation.metrics import BootstrapConfig
@@ -149,7 +147,6 @@ def _committed_sha256(commit: str, path: str) -> str:
 
 
 def cmd_retire(args) -> int:
-    from scod_bench.data.manifest import sha256_of
     from scod_bench.evaluation.leaderboard import Retirement, retire
 
     path = Path(args.checkpoint).as_posix()

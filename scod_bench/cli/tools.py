@@ -8,12 +8,13 @@ import sys
 from pathlib import Path
 
 from scod_bench.core.errors import ScodError
+from scod_bench.core.versions import software_versions
+from scod_bench.tools.learning_curves import draw, read_run
 
 from .common import add_scene_args, backend_config, scene_configs
 
 
 def cmd_map(args) -> int:
-    from scod_bench.core.versions import software_versions
     from scod_bench.sim.layout import build_layout
     from scod_bench.sim.session import SimSession
     from scod_bench.tools.immovable_map import MapConfig, ModelClassifier, config_meta, oracle, run_maps, write_map
@@ -55,8 +56,6 @@ def cmd_map(args) -> int:
 
 
 def cmd_curves(args) -> int:
-    from scod_bench.tools.learning_curves import draw, read_run
-
     labels = args.label or []
     if labels and len(labels) != len(args.runs):
         raise ScodError(f"--label: give one label per run ({len(args.runs)}), or none")

@@ -7,6 +7,10 @@ import subprocess
 from functools import lru_cache
 from importlib import metadata
 
+from scod_bench import __version__
+
+from .numerics import machine, numerics_record
+
 
 def _version(dist: str) -> str | None:
     try:
@@ -19,10 +23,6 @@ def _version(dist: str) -> str | None:
 def software_versions() -> dict[str, str | None]:
     """Versions of Python and the packages that shape the data, the numeric configuration
     (``numerics``, pinned or not) and the CPU (``machine``: provenance, allowed to differ)."""
-    from scod_bench import __version__
-
-    from .numerics import machine, numerics_record
-
     return {"numerics": numerics_record(), "machine": machine(),
         "scod_bench": __version__, "python": platform.python_version(),
         "sapien": _version("sapien"), "mani_skill": _version("mani_skill"),

@@ -32,6 +32,8 @@ from scod_bench.core.errors import ScodError
 from scod_bench.core.png import decode_mask, decode_rgb
 from scod_bench.core.spec_paths import release_path
 
+from .manifest import safe_member, verify_file
+
 DIGEST_GROUPS: dict[str, tuple[str, ...]] = {
     "labels": ("outcome", "ambiguous", "mask1", "mask2"),
     "experiment": ("kind", "scene_family", "scene_seed", "palette", "object_set", "object_ids", "fov_deg",
@@ -148,8 +150,6 @@ def entry_revision(entry: dict[str, Any]) -> int:
 
 def pin_split(split_dir: Path) -> tuple[str, str, str, dict[str, Any]]:
     """(version, split, size name, release entry) of a complete, self-consistent split directory."""
-    from .manifest import safe_member, verify_file
-
     split_dir = Path(split_dir)
     try:
         m = json.loads((split_dir / "manifest.json").read_text())

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from scod_bench.core.atomic import write_atomic
 from scod_bench.core.tuples import DIFFERENT, IDENTICAL, MOVED, OUTCOMES
 
 from .evaluate import (
@@ -35,8 +36,8 @@ from .evaluate import (
     size_bins,
     tuple_scores,
 )
-from .tuple_scores import TupleScores
 from .metrics import BootstrapConfig, StratifiedBootstrap
+from .tuple_scores import TupleScores
 
 PROTOCOL = "scod-compare-1"
 METRICS = ("movable_iou", "immovable_accuracy", "free_space_accuracy", "balanced_accuracy")
@@ -300,8 +301,6 @@ def plot_comparison(report: dict[str, Any], out: str | Path) -> None:
     except ImportError:
         raise EvaluationError("--plot needs matplotlib: pip install matplotlib (or the [sim] extra)") from None
     import io
-
-    from scod_bench.core.atomic import write_atomic
 
     methods, comps = report["methods"], report["comparisons"]
     bins = list(methods[0]["movable_iou_by_size"])

@@ -25,6 +25,7 @@ import numpy as np
 from scod_bench import __version__
 from scod_bench.core.png import decode_mask
 from scod_bench.core.tuples import DIFFERENT, IDENTICAL, MOVED, OUTCOMES
+from scod_bench.data.manifest import MANIFEST, SplitError, read_manifest, sha256_of, split_files, verify_file
 
 from .metrics import (
     BootstrapConfig,
@@ -103,8 +104,6 @@ def _read_shard(pq, path: Path, columns: list[str]):
 def load_ground_truth(directory: str | Path, verify_files: bool = True) -> GroundTruth:
     """Read labels and factors of the split in ``directory`` (layout of ``dataset_writer``)."""
     import pyarrow.parquet as pq
-
-    from scod_bench.data.manifest import MANIFEST, SplitError, read_manifest, sha256_of, split_files, verify_file
 
     d = Path(directory)
     mpath = d / MANIFEST

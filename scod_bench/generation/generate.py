@@ -23,6 +23,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from scod_bench.core.errors import ScodError
+from scod_bench.core.numerics import is_pinned, pinned_children
+from scod_bench.core.versions import mesa_version
+from scod_bench.data.manifest import safe_member, verify_file
 
 from .rows import make_row
 from .splits import SplitSpec
@@ -58,8 +61,6 @@ RECYCLE_TUPLES = 400
 
 def _make_row_task(args) -> dict:
     """A pool worker's row; refuses to make one outside the pinned numeric environment."""
-    from scod_bench.core.numerics import is_pinned
-
     if not is_pinned():
         raise ScodError("a generation worker started without the pinned numeric environment "
                         "(scod_bench.core.numerics.PINS); start workers through generate_split")
@@ -164,16 +165,12 @@ def previous_manifest(req: GenerateRequest) -> dict | None:
 
 def stale_files(out: Path, manifest: dict) -> list[Path]:
     """Files ``manifest`` lists in ``out`` that exist but no longer match it (bytes or sha256)."""
-    from scod_bench.data.manifest import safe_member, verify_file
-
     listed = [(safe_member(out, e["path"]), e) for e in manifest.get("files", [])]
     return [p for p, e in listed if p.is_file() and verify_file(p, e) is not None]
 
 
 def manifest_holds(out: Path, manifest: dict) -> bool:
     """Every file ``manifest`` lists is in ``out`` and matches it."""
-    from scod_bench.data.manifest import safe_member, verify_file
-
     listed = [(safe_member(out, e["path"]), e) for e in manifest.get("files", [])]
     return bool(listed) and all(p.is_file() and verify_file(p, e) is None for p, e in listed)
 
@@ -210,8 +207,6 @@ def generate_split(req: GenerateRequest, progress: bool = True) -> dict:
 def _pinned_workers(req: GenerateRequest):
     """Worker processes started in the block (local pools; Ray reads ``numerics.pinned_environ``
     itself) get the pinned numeric environment; a pinned process needs nothing."""
-    from scod_bench.core.numerics import is_pinned, pinned_children
-
     if req.engine != "local" or is_pinned():
         yield
         return
@@ -267,7 +262,6 @@ def _row_source(req: GenerateRequest, indices: list[int], mcap_dir: Path | None)
         return rows, lambda ok: stop()
     if req.engine != "local":
         raise ScodError(f"unknown engine '{req.engine}': use local or ray")
-    from scod_bench.core.numerics import is_pinned
 
     if req.workers > 1 or randomized or not is_pinned():
         pool, reuse = _worker_pool(min(req.workers, len(indices)), recycle)
@@ -324,7 +318,6 @@ def finalize(req: GenerateRequest, previous: dict | None = None, verified: bool 
             write_card(req.out, req.spec, req.n_tuples, previous["outcome_counts"])
         return {"complete": True, "files": [str(p) for p in files], "manifest_kept": True}
     info = _info_from_shard(files[0])
-    from scod_bench.core.versions import mesa_version
 
     renderer = {"device": info.get("renderer"), "mesa": mesa_version()}
     counts = outcome_counts(files)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from scod_bench.core.errors import ScodError
+from scod_bench.core.numerics import PINS, is_pinned, pinned_environ
 
 from .splits import SplitSpec
 
@@ -70,16 +71,12 @@ def _check_reachable(address: str | None, timeout_s: float = 10.0) -> None:
 
 
 def _pins() -> dict[str, str]:
-    from scod_bench.core.numerics import PINS, pinned_environ
-
     env = pinned_environ()
     return {k: env[k] for k in PINS}
 
 
 def _row_task(spec: SplitSpec, index: int, record_mcap: bool) -> tuple[dict, bytes | None]:
     """Row ``index`` of ``spec`` and, with ``record_mcap``, its MCAP log's bytes (made on the worker)."""
-    from scod_bench.core.numerics import is_pinned
-
     from .rows import make_row
 
     if not is_pinned():

@@ -39,12 +39,13 @@ from typing import Any
 import numpy as np
 
 from scod_bench.core.errors import ConfigError, ScodError
+from scod_bench.core.versions import software_versions
+from scod_bench.models import make_config, resolve
 
 from . import file_model_parts, is_file_model
 from .checkpoint import CHECKPOINT_FORMAT, load_checkpoint, model_checkpoint, save_atomic
 from .device import autocast_for, cpu_has_native_bf16, flush_denormals
 from .predict import write_predictions
-
 
 SELECTABLE_METRICS = ("movable_iou", "immovable_accuracy", "free_space_accuracy", "moved_accuracy", "accuracy",
                       "balanced_accuracy")
@@ -281,8 +282,6 @@ def _load_init(req: TrainRequest, model) -> None:
 
 
 def _run_record(req: TrainRequest, model, tcfg: TrainConfig) -> dict[str, Any]:
-    from scod_bench.core.versions import software_versions
-
     rec = {"model": req.model, "model_config": dataclasses.asdict(model.cfg), "train": dataclasses.asdict(tcfg),
            "data": str(req.data), "val": None if req.val is None else str(req.val),
            "parameters": sum(p.numel() for p in model.parameters())}
@@ -320,8 +319,6 @@ def _trim_log(out: Path, step: int) -> None:
 def train(req: TrainRequest, progress: bool = True) -> dict[str, Any]:
     """Train (or fit) ``req.model``; returns {"step", "loss", "val", "model_path"}."""
     import torch
-
-    from scod_bench.models import make_config, resolve
 
     cls, preset = resolve(req.model)
     tcfg = make_train_config(cls, req.train_overrides)

@@ -33,6 +33,7 @@ from scod_bench.core.atomic import write_atomic
 from scod_bench.core.errors import ScodError
 from scod_bench.core.jsonable import to_jsonable
 from scod_bench.core.split_roles import MAIN_TEST_SPLITS, TEST_SPLITS, VALIDATION_SPLIT
+from scod_bench.core.versions import software_versions
 from scod_bench.data.manifest import sha256_of
 from scod_bench.evaluation.leaderboard import format_metric
 from scod_bench.models.shipped import ShippedCheckpoint, read_index
@@ -297,7 +298,6 @@ class Demo:
         return False
 
     def immovable_map(self) -> bool:
-        from scod_bench.core.versions import software_versions
         from scod_bench.generation.experiment import GENERATOR_VERSION, ActionConfig, ExperimentConfig
         from scod_bench.generation.splits import load_spec
         from scod_bench.sim.layout import SceneConfig, build_layout

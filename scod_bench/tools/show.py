@@ -20,6 +20,7 @@ from scod_bench.core.atomic import write_atomic
 from scod_bench.core.errors import ScodError
 from scod_bench.core.png import decode_mask, decode_rgb, encode_png
 from scod_bench.core.tuples import OUTCOMES
+from scod_bench.data.manifest import read_manifest, split_files
 from scod_bench.evaluation.metrics import OutcomeRule, coverage, iou
 
 HEADER, CAPTION, PAD = 24, 20, 4
@@ -64,8 +65,6 @@ def grid_size(rows: int, columns: int, resolution: int, scale: int) -> tuple[int
 
 def _rows(data: Path, ids: tuple[str, ...] | None, sample: int, seed: int) -> list[dict]:
     import pyarrow.parquet as pq
-
-    from scod_bench.data.manifest import read_manifest, split_files
 
     shards = split_files(data, read_manifest(data))  # inside data/, listed, nothing unlisted beside them
     tables = [pq.read_table(str(path), columns=["id", "outcome"]) for path in shards]
