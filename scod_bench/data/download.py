@@ -40,6 +40,7 @@ from typing import IO, Any, Callable
 from scod_bench.core.errors import ScodError
 
 from .manifest import DownloadError, SplitError, check_manifest_doc, safe_member, verify_file
+from .split_format import MANIFEST
 
 DEFAULT_SOURCE = "hf://scod-bench/scod-bench"
 MANIFEST_CAP = 16 << 20
@@ -228,7 +229,7 @@ def _pinned_first(req: DownloadRequest) -> None:
 def _fetch_manifest(fetcher: _Fetcher, req: DownloadRequest, out: Path) -> tuple[dict, list[tuple[Path, dict]]]:
     part = _no_link(out / ".manifest.json.part")
     try:
-        fetcher.fetch("manifest.json", part, MANIFEST_CAP)
+        fetcher.fetch(MANIFEST, part, MANIFEST_CAP)
         raw = part.read_bytes()
     finally:
         part.unlink(missing_ok=True)
@@ -252,7 +253,7 @@ def _release_verdict(req: DownloadRequest, out: Path, entries: list[tuple[Path, 
         return report.lines()[0]
     for dest, _ in entries:
         dest.unlink(missing_ok=True)
-    (out / "manifest.json").unlink(missing_ok=True)
+    (out / MANIFEST).unlink(missing_ok=True)
     raise DownloadError(f"{req.source} serves files that match their own manifest.json but are not the "
                         f"{req.version} release ({report.lines()[0]}); removed them. Use another source, or "
                         f"scod-bench download --source generate")
@@ -267,7 +268,7 @@ def download_split(req: DownloadRequest, progress: bool = True) -> dict[str, Any
     fetcher, cleanup = _fetcher_for(req)
     try:
         out.mkdir(parents=True, exist_ok=True)
-        _no_link(out / "manifest.json").unlink(missing_ok=True)  # present again only once everything verifies
+        _no_link(out / MANIFEST).unlink(missing_ok=True)  # present again only once everything verifies
         _no_link(out / "data")
         manifest, entries = _fetch_manifest(fetcher, req, out)
         if (out / "data").is_file():
@@ -291,7 +292,7 @@ def download_split(req: DownloadRequest, progress: bool = True) -> dict[str, Any
         manifest = dict(manifest, source="downloaded", downloaded_from=req.source)
         tmp = _no_link(out / ".manifest.json.tmp")
         tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
-        os.replace(tmp, out / "manifest.json")
+        os.replace(tmp, out / MANIFEST)
         verdict = _release_verdict(req, out, entries) if req.release_check else None
         return {"files": len(entries), "reused": reused, "out": str(out), "release": verdict}
     finally:

@@ -1,7 +1,9 @@
 """Manifest helpers shared by generation, download, publish and the evaluator (no simulator, no torch).
 
-A split's ``manifest.json`` lists every file with its ``bytes`` and ``sha256``; these
-functions hash a file, check it against its entry and resolve a listed path safely.
+A split's ``manifest.json`` (``split_format.MANIFEST``: ``{"files": [{"path", "bytes", "sha256"}, ...], ...}``)
+lists every file with its ``bytes`` and ``sha256``; these functions read it as the one reader of a split
+directory (every listed path inside ``DIR/data/``, listed shards only), hash a file, check it against its entry
+and resolve a listed path safely.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import os
 from pathlib import Path, PurePosixPath
 
 from scod_bench.core.errors import ScodError
+
+from .split_format import DATA_DIR, MANIFEST
 
 
 class DownloadError(ScodError):
@@ -47,8 +51,6 @@ def safe_member(out: Path, rel: str) -> Path:
     return target
 
 
-MANIFEST = "manifest.json"
-"""A split directory's file list: ``{"files": [{"path", "bytes", "sha256"}, ...], ...}``."""
 
 
 class SplitError(ScodError):
@@ -89,7 +91,7 @@ def split_files(split_dir: Path, manifest: dict) -> list[Path]:
     is refused), each present, and no other ``data/*.parquet`` beside them (a reader globbing
     ``data/*.parquet``, as ``datasets.load_dataset`` does, would read it too)."""
     split_dir = Path(split_dir)
-    data = (split_dir / "data").resolve()
+    data = (split_dir / DATA_DIR).resolve()
     out = []
     for e in manifest["files"]:
         try:
@@ -114,5 +116,5 @@ def split_files(split_dir: Path, manifest: dict) -> list[Path]:
 def unlisted_shards(split_dir: Path, manifest: dict) -> list[str]:
     """``data/*.parquet`` paths (relative, POSIX) in ``split_dir`` that ``manifest`` does not list."""
     listed = {PurePosixPath(e["path"]).as_posix() for e in manifest["files"]}
-    return [f"data/{p.name}" for p in sorted((Path(split_dir) / "data").glob("*.parquet"))
+    return [f"data/{p.name}" for p in sorted((Path(split_dir) / DATA_DIR).glob("*.parquet"))
             if f"data/{p.name}" not in listed]

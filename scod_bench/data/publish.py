@@ -25,8 +25,9 @@ from typing import Any
 from scod_bench.core.errors import ScodError
 
 from .manifest import DownloadError, safe_member, verify_file
+from .split_format import CARD, DATA_DIR, MANIFEST
 
-PUBLISHED = ("manifest.json", "README.md")
+PUBLISHED = (MANIFEST, CARD)
 
 
 class PublishError(ScodError):
@@ -46,7 +47,7 @@ class PublishRequest:
 
 
 def _checked_manifest(split_dir: Path) -> tuple[dict[str, Any], list[Path]]:
-    mpath = split_dir / "manifest.json"
+    mpath = split_dir / MANIFEST
     if not mpath.is_file():
         raise PublishError(f"{split_dir} has no manifest.json; finish it with scod-bench generate first")
     manifest = json.loads(mpath.read_text())
@@ -77,7 +78,7 @@ def relative_root(manifest: dict[str, Any]) -> str:
 def _publish_local(req: PublishRequest, manifest: dict[str, Any], files: list[Path]) -> Path:
     dest = Path(req.to) / relative_root(manifest)
     if dest.exists():
-        old = dest / "manifest.json"
+        old = dest / MANIFEST
         if old.is_file() and json.loads(old.read_text()).get("files") == manifest["files"]:
             return dest  # the same split is already there
         if not req.overwrite:
@@ -110,7 +111,7 @@ def _publish_hub(req: PublishRequest, manifest: dict[str, Any]) -> str:
         api.create_repo(repo_id, repo_type="dataset", exist_ok=True)
         commit = api.upload_folder(folder_path=str(req.split_dir), path_in_repo=relative_root(manifest),
                                    repo_id=repo_id, repo_type="dataset",
-                                   allow_patterns=["manifest.json", "README.md", "data/*.parquet"],
+                                   allow_patterns=[MANIFEST, CARD, f"{DATA_DIR}/*.parquet"],
                                    commit_message=f"scod-bench publish {relative_root(manifest)}")
         if version in {t.name for t in api.list_repo_refs(repo_id, repo_type="dataset").tags}:
             api.delete_tag(repo_id, tag=version, repo_type="dataset")

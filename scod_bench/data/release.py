@@ -33,6 +33,7 @@ from scod_bench.core.png import decode_mask, decode_rgb
 from scod_bench.core.spec_paths import release_path
 
 from .manifest import safe_member, verify_file
+from .split_format import MANIFEST, read_shard
 
 DIGEST_GROUPS: dict[str, tuple[str, ...]] = {
     "labels": ("outcome", "ambiguous", "mask1", "mask2"),
@@ -109,11 +110,9 @@ def shard_digests(path: Path) -> dict[str, list[str]]:
     """Column-wise digests of every row of one shard: ``{"id": [...], "labels": [...], ...}``.
 
     Raises ScodError if the file cannot be read as this dataset's Parquet shard."""
-    import pyarrow.parquet as pq
-
     cols = ["id", *(c for cs in DIGEST_GROUPS.values() for c in cs)]
     try:
-        rows = pq.read_table(str(path), columns=cols).to_pylist()
+        rows = read_shard(path, cols).to_pylist()
         digests = [row_digests(r) for r in rows]
     except Exception as e:  # noqa: BLE001 - any decoding failure means the shard is unreadable
         raise ScodError(f"{path}: not a readable scod-bench shard ({type(e).__name__}: {e})") from None
@@ -128,10 +127,8 @@ def shard_software(path: Path) -> dict[str, Any] | None:
 
 def shard_softwares(path: Path) -> list[dict[str, Any]]:
     """The distinct ``software`` records of a shard's rows, in order of first appearance ([] if unreadable)."""
-    import pyarrow.parquet as pq
-
     try:
-        texts = pq.read_table(str(path), columns=["software"]).column("software").to_pylist()
+        texts = read_shard(path, ["software"]).column("software").to_pylist()
     except Exception:  # noqa: BLE001
         return []
     return [json.loads(t) for t in dict.fromkeys(texts)]
@@ -152,7 +149,7 @@ def pin_split(split_dir: Path) -> tuple[str, str, str, dict[str, Any]]:
     """(version, split, size name, release entry) of a complete, self-consistent split directory."""
     split_dir = Path(split_dir)
     try:
-        m = json.loads((split_dir / "manifest.json").read_text())
+        m = json.loads((split_dir / MANIFEST).read_text())
     except (OSError, json.JSONDecodeError) as e:
         raise ScodError(f"{split_dir}: no readable manifest.json ({e}); generate the split first") from None
     files = []
@@ -199,7 +196,7 @@ def matching_revision(split_dir: Path, release: dict[str, Any]) -> int | None:
     """The release revision of the pinned entry of ``split_dir``'s split whose shard sha256s are exactly those
     its ``manifest.json`` lists (any size); None when no entry matches (unpinned or regenerated data)."""
     try:
-        m = json.loads((Path(split_dir) / "manifest.json").read_text())
+        m = json.loads((Path(split_dir) / MANIFEST).read_text())
         shas = sorted(f["sha256"] for f in m["files"])
     except (OSError, json.JSONDecodeError, KeyError, TypeError) as e:
         raise ScodError(f"{split_dir}: no readable manifest.json ({e})") from None

@@ -20,7 +20,8 @@ import numpy as np
 from scod_bench.core.errors import ScodError
 from scod_bench.core.png import decode_mask, decode_rgb
 
-from .manifest import MANIFEST, read_manifest, split_files
+from .manifest import read_manifest, split_files
+from .split_format import DATA_DIR, MANIFEST, read_shard
 
 COLUMNS = ["id", "obs1", "obs2", "mask1", "mask2", "outcome"]
 
@@ -29,13 +30,11 @@ class SCODDataset:
     """``torch.utils.data.Dataset``-compatible view of ``DIR/data/*.parquet``."""
 
     def __init__(self, directory: str | Path):
-        import pyarrow.parquet as pq
-
         self.directory = Path(directory)
-        if not (self.directory / MANIFEST).is_file() and not any((self.directory / "data").glob("*.parquet")):
+        if not (self.directory / MANIFEST).is_file() and not any((self.directory / DATA_DIR).glob("*.parquet")):
             raise ScodError(f"{self.directory} has no data/*.parquet; generate or download the split first")
         files = sorted(split_files(self.directory, read_manifest(self.directory)))  # inside the split, all listed
-        tables = [pq.read_table(str(f), columns=COLUMNS, memory_map=True) for f in files]
+        tables = [read_shard(f, COLUMNS, memory_map=True) for f in files]
         # one contiguous array per column and file: row access is then a scalar lookup
         self._columns = [{c: t.column(c).combine_chunks() for c in COLUMNS} for t in tables]
         self._starts = np.cumsum([0] + [t.num_rows for t in tables]).tolist()

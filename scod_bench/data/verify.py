@@ -21,6 +21,7 @@ from scod_bench.core.errors import ScodError
 from .manifest import DownloadError, SplitError, read_manifest, safe_member, sha256_of, unlisted_shards
 from .release import (DIGEST_GROUPS, MUST_MATCH, entry_revision, load_release, prefix_entry, release_entry,
                       shard_digests, shard_software, shard_softwares, unpack_rows)
+from .split_format import read_shard
 
 PROVENANCE = ("machine",)
 """Keys of a row's ``software`` record that say where it was made, not how: they may differ from the
@@ -258,8 +259,6 @@ def _verdict(shards: list[ShardCheck], release: dict[str, Any]) -> str:
 def _pixel_diff(split_dir: Path, reference: Path, shards: list[ShardCheck]) -> dict[str, Any]:
     """Value-level differences of obs1/obs2 between ``split_dir`` and ``reference`` on the rows whose
     pixel digests differ from the release."""
-    import pyarrow.parquet as pq
-
     from scod_bench.core.png import decode_rgb
 
     rows = values = 0
@@ -272,9 +271,8 @@ def _pixel_diff(split_dir: Path, reference: Path, shards: list[ShardCheck]) -> d
         if not ref.is_file():
             raise ScodError(f"--reference {reference}: no {s.path} there; give a copy of the same split")
         cols = ["id", "obs1", "obs2"]
-        mine = {r["id"]: r for r in pq.read_table(str(safe_member(split_dir, s.path)), columns=cols).to_pylist()
-                if r["id"] in ids}
-        theirs = {r["id"]: r for r in pq.read_table(str(ref), columns=cols).to_pylist() if r["id"] in ids}
+        mine = {r["id"]: r for r in read_shard(safe_member(split_dir, s.path), cols).to_pylist() if r["id"] in ids}
+        theirs = {r["id"]: r for r in read_shard(ref, cols).to_pylist() if r["id"] in ids}
         for i in sorted(ids):
             if i not in theirs:
                 raise ScodError(f"--reference {reference}: row {i} is not in {s.path}; give a copy of the same split")

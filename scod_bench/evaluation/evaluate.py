@@ -25,7 +25,8 @@ import numpy as np
 from scod_bench import __version__
 from scod_bench.core.png import decode_mask
 from scod_bench.core.tuples import DIFFERENT, IDENTICAL, MOVED, OUTCOMES
-from scod_bench.data.manifest import MANIFEST, SplitError, read_manifest, sha256_of, split_files, verify_file
+from scod_bench.data.manifest import SplitError, read_manifest, sha256_of, split_files, verify_file
+from scod_bench.data.split_format import MANIFEST, ShardError, read_shard
 
 from .metrics import (
     BootstrapConfig,
@@ -90,21 +91,16 @@ class GroundTruth:
         return np.unpackbits(self.masks[i, j], count=h * w).reshape(h, w).astype(bool)
 
 
-def _read_shard(pq, path: Path, columns: list[str]):
+def _read_shard(path: Path, columns: list[str]):
     """``columns`` of one shard; EvaluationError (not a traceback) for a damaged or foreign file."""
-    import pyarrow as pa
-
     try:
-        return pq.read_table(str(path), columns=columns)
-    except (pa.ArrowException, OSError, KeyError) as exc:
-        raise EvaluationError(f"{path} is not a readable split shard ({str(exc).splitlines()[0][:160]}); "
-                              "download or generate the split again") from None
+        return read_shard(path, columns)
+    except ShardError as exc:
+        raise EvaluationError(str(exc)) from None
 
 
 def load_ground_truth(directory: str | Path, verify_files: bool = True) -> GroundTruth:
-    """Read labels and factors of the split in ``directory`` (layout of ``dataset_writer``)."""
-    import pyarrow.parquet as pq
-
+    """Read labels and factors of the split in ``directory`` (layout: ``data.split_format``)."""
     d = Path(directory)
     mpath = d / MANIFEST
     try:
@@ -123,7 +119,7 @@ def load_ground_truth(directory: str | Path, verify_files: bool = True) -> Groun
     factors: dict[str, list[str]] = {f: [] for f in FACTORS}
     shape: tuple[int, int] | None = None
     for path in files:
-        table = _read_shard(pq, path, ["id", "mask1", "mask2", "outcome", *FACTORS])
+        table = _read_shard(path, ["id", "mask1", "mask2", "outcome", *FACTORS])
         ids += table.column("id").to_pylist()
         truth += table.column("outcome").to_pylist()
         for f in FACTORS:

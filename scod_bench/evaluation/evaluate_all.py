@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from scod_bench.core.split_roles import TEST_SPLITS
+from scod_bench.data.split_format import MANIFEST
 
 from .evaluate import EvalConfig, _fmt, evaluate_with_scores
 from .predictions import PredictionError, shown
@@ -61,7 +62,7 @@ def pair_splits(predictions: list[Path], data_root: Path) -> list[SplitPredictio
             raise PredictionError(f"{pairs[split].predictions} and {path} are both predictions on {split}; "
                                   "pass one file per split")
         data = Path(data_root) / split
-        if not (data / "manifest.json").is_file():
+        if not (data / MANIFEST).is_file():
             raise PredictionError(f"{path} predicts {split}, but {data} is not a split directory (no "
                                   f"manifest.json); --data must hold one directory per split, e.g. "
                                   f"scod-bench generate --split {split} --out {data}")

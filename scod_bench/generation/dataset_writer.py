@@ -1,12 +1,6 @@
-"""Hugging Face ``datasets`` Parquet shards, manifest and dataset card (no simulator import).
-
-On-disk layout of a split directory ``DIR``::
-
-    DIR/data/<split>-NNNNN-of-NNNNN.parquet   rows written through ``datasets`` (features embedded)
-    DIR/manifest.json                          files with bytes/sha256/rows, counts, versions
-    DIR/README.md                              dataset card with YAML ``configs``
-
-Every file is written to a temporary name and renamed when complete.
+"""The writer of a split directory: Hugging Face ``datasets`` Parquet shards, manifest and dataset card
+(no simulator import). The layout and file names are ``data/split_format.py``'s; every file is written to
+a temporary name and renamed when complete.
 """
 
 from __future__ import annotations
@@ -21,6 +15,7 @@ from scod_bench.core.atomic import write_atomic
 from scod_bench.core.png import encode_png
 from scod_bench.core.tuples import OUTCOMES, SCTuple
 from scod_bench.data.manifest import sha256_of
+from scod_bench.data.split_format import CARD, MANIFEST, read_shard, shard_rows
 
 COLUMNS_DOC = {
     "id": "string, globally unique: <version>/<split>/<index, 6 digits>",
@@ -84,10 +79,6 @@ def row_from_tuple(t: SCTuple) -> dict[str, Any]:
     }
 
 
-def shard_name(split: str, j: int, n: int) -> str:
-    return f"{split}-{j:05d}-of-{n:05d}.parquet"
-
-
 def write_shard(rows: list[dict[str, Any]], path: Path) -> Path:
     """Write rows to ``path`` (Parquet through ``datasets``), atomically."""
     import datasets
@@ -107,17 +98,13 @@ def write_shard(rows: list[dict[str, Any]], path: Path) -> Path:
 
 
 def parquet_rows(path: Path) -> int:
-    import pyarrow.parquet as pq
-
-    return pq.ParquetFile(str(path)).metadata.num_rows
+    return shard_rows(path)
 
 
 def outcome_counts(paths: list[Path]) -> dict[str, int]:
-    import pyarrow.parquet as pq
-
     counts = {o: 0 for o in OUTCOMES}
     for p in paths:
-        col = pq.read_table(str(p), columns=["outcome"]).column("outcome").to_pylist()
+        col = read_shard(p, ["outcome"]).column("outcome").to_pylist()
         for v in col:
             counts[OUTCOMES[v]] += 1
     return counts
@@ -136,7 +123,7 @@ def write_manifest(out: Path, spec, size_name: str, n_tuples: int, files: list[P
         "generator_version": spec.generator_version, "software": software, "renderer": renderer,
         "source": "generated", "engine": engine or {"name": "local"}, "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
     }
-    path = out / "manifest.json"
+    path = out / MANIFEST
     write_atomic(path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     return path
 
@@ -180,6 +167,6 @@ caches by directory *name*: after regenerating a split into a directory of the s
 |---|---|
 {cols}
 """
-    path = out / "README.md"
+    path = out / CARD
     write_atomic(path, text)
     return path

@@ -26,6 +26,7 @@ from scod_bench.core.errors import ScodError
 from scod_bench.core.numerics import is_pinned, pinned_children
 from scod_bench.core.versions import mesa_version
 from scod_bench.data.manifest import safe_member, verify_file
+from scod_bench.data.split_format import DATA_DIR, MANIFEST, ShardError, read_shard, shard_name, shard_rows
 
 from .rows import make_row
 from .splits import SplitSpec
@@ -107,37 +108,28 @@ def _decode_bytes(d: dict):
 
 
 def pending_shards(req: GenerateRequest) -> list[int]:
-    from .dataset_writer import shard_name
-
     i, n = req.shard
     mine = [j for j in range(req.n_shards) if j % n == i]
-    return [j for j in mine if not (req.out / "data" / shard_name(req.spec.name, j, req.n_shards)).exists()]
+    return [j for j in mine if not (req.out / DATA_DIR / shard_name(req.spec.name, j, req.n_shards)).exists()]
 
 
 def unreadable_shards(req: GenerateRequest) -> list[Path]:
     """Shards under their final names that Parquet cannot open (a copy cut short, a damaged footer): with
     no manifest to check them against, these are the ones to make again."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from .dataset_writer import shard_name
-
     bad = []
     for j in range(req.n_shards):
-        path = req.out / "data" / shard_name(req.spec.name, j, req.n_shards)
+        path = req.out / DATA_DIR / shard_name(req.spec.name, j, req.n_shards)
         if path.is_file():
             try:
-                pq.ParquetFile(str(path)).metadata
-            except (pa.ArrowException, OSError):
+                shard_rows(path)
+            except ShardError:
                 bad.append(path)
     return bad
 
 
 def _check_layout(req: GenerateRequest) -> None:
     """Refuse to mix shard layouts (another size or shard size) in one directory."""
-    from .dataset_writer import shard_name
-
-    data = req.out / "data"
+    data = req.out / DATA_DIR
     if not data.is_dir():
         return
     expected = {shard_name(req.spec.name, j, req.n_shards) for j in range(req.n_shards)}
@@ -152,10 +144,8 @@ def _shard_range(req: GenerateRequest, j: int) -> range:
 
 def previous_manifest(req: GenerateRequest) -> dict | None:
     """The manifest already in ``req.out`` if it describes this request's split and layout, else None."""
-    from .dataset_writer import shard_name
-
     try:
-        m = json.loads((req.out / "manifest.json").read_text())
+        m = json.loads((req.out / MANIFEST).read_text())
     except (OSError, json.JSONDecodeError):
         return None
     paths = [f"data/{shard_name(req.spec.name, j, req.n_shards)}" for j in range(req.n_shards)]
@@ -219,7 +209,7 @@ def _write_shards(req: GenerateRequest, previous: dict | None, repaired: list[Pa
                   progress: bool) -> dict:
     from tqdm import tqdm
 
-    from .dataset_writer import shard_name, write_shard
+    from .dataset_writer import write_shard
 
     rows_iter, close = _row_source(req, indices, mcap_dir)
     bar = tqdm(total=len(indices) + len(cached), initial=len(cached), unit="tuple", desc=req.spec.dataset_id,
@@ -236,7 +226,7 @@ def _write_shards(req: GenerateRequest, previous: dict | None, repaired: list[Pa
                 cache.save(k, row)
                 rows.append(row)
                 bar.update(1)
-            write_shard(rows, req.out / "data" / shard_name(req.spec.name, j, req.n_shards))
+            write_shard(rows, req.out / DATA_DIR / shard_name(req.spec.name, j, req.n_shards))
             cache.drop(_shard_range(req, j))
         ok = True
     finally:
@@ -307,9 +297,9 @@ def finalize(req: GenerateRequest, previous: dict | None = None, verified: bool 
     and sha256 unchanged, so results that name it stay valid); ``verified`` says the files
     were just checked against it, so they are not hashed again.
     """
-    from .dataset_writer import outcome_counts, shard_name, write_card, write_manifest
+    from .dataset_writer import outcome_counts, write_card, write_manifest
 
-    files = [req.out / "data" / shard_name(req.spec.name, j, req.n_shards) for j in range(req.n_shards)]
+    files = [req.out / DATA_DIR / shard_name(req.spec.name, j, req.n_shards) for j in range(req.n_shards)]
     missing = [p.name for p in files if not p.exists()]
     if missing:
         return {"complete": False, "missing": missing}
@@ -328,9 +318,5 @@ def finalize(req: GenerateRequest, previous: dict | None = None, verified: bool 
 
 
 def _info_from_shard(path: Path) -> dict:
-    import json
-
-    import pyarrow.parquet as pq
-
-    sw = json.loads(pq.read_table(str(path), columns=["software"]).column("software")[0].as_py())
+    sw = json.loads(read_shard(path, ["software"]).column("software")[0].as_py())
     return {"software": {k: v for k, v in sw.items() if k != "renderer"}, "renderer": sw.get("renderer")}

@@ -35,6 +35,7 @@ from scod_bench.core.jsonable import to_jsonable
 from scod_bench.core.split_roles import MAIN_TEST_SPLITS, TEST_SPLITS, VALIDATION_SPLIT
 from scod_bench.core.versions import software_versions
 from scod_bench.data.manifest import sha256_of
+from scod_bench.data.split_format import MANIFEST
 from scod_bench.evaluation.leaderboard import format_metric
 from scod_bench.models.shipped import ShippedCheckpoint, read_index
 
@@ -133,7 +134,7 @@ class Demo:
         return self.out / "data" / self.cfg.version / self.cfg.size / split
 
     def manifest_sha(self, split: str) -> str:
-        return sha256_of(self.split_dir(split) / "manifest.json")
+        return sha256_of(self.split_dir(split) / MANIFEST)
 
     def checkpoint(self, b: ShippedCheckpoint) -> Path:
         p = Path(self.cfg.checkpoints) / b.file

@@ -21,6 +21,7 @@ from scod_bench.core.errors import ScodError
 from scod_bench.core.png import decode_mask, decode_rgb, encode_png
 from scod_bench.core.tuples import OUTCOMES
 from scod_bench.data.manifest import read_manifest, split_files
+from scod_bench.data.split_format import read_shard
 from scod_bench.evaluation.metrics import OutcomeRule, coverage, iou
 
 HEADER, CAPTION, PAD = 24, 20, 4
@@ -64,10 +65,8 @@ def grid_size(rows: int, columns: int, resolution: int, scale: int) -> tuple[int
 
 
 def _rows(data: Path, ids: tuple[str, ...] | None, sample: int, seed: int) -> list[dict]:
-    import pyarrow.parquet as pq
-
     shards = split_files(data, read_manifest(data))  # inside data/, listed, nothing unlisted beside them
-    tables = [pq.read_table(str(path), columns=["id", "outcome"]) for path in shards]
+    tables = [read_shard(path, ["id", "outcome"]) for path in shards]
     all_ids = [i for t in tables for i in t.column("id").to_pylist()]
     outcomes = [o for t in tables for o in t.column("outcome").to_pylist()]
     if ids:
@@ -89,7 +88,7 @@ def _rows(data: Path, ids: tuple[str, ...] | None, sample: int, seed: int) -> li
     want = {all_ids[k] for k in chosen}
     found: dict[str, dict] = {}
     for path in shards:
-        t = pq.read_table(str(path), columns=["id", "obs1", "obs2", "mask1", "mask2", "outcome"])
+        t = read_shard(path, ["id", "obs1", "obs2", "mask1", "mask2", "outcome"])
         for r in range(t.num_rows):
             tid = t.column("id")[r].as_py()
             if tid in want:
