@@ -612,3 +612,22 @@ def test_cli_submit_without_a_leaderboard_creates_none_where_there_is_none(preds
                        text=True, timeout=120, cwd=tmp_path)
     assert r.returncode == 2 and "no --leaderboard given and there is no leaderboard/leaderboard.json here" in r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_leaderboard_copied_without_its_scores_folder_says_so_in_one_line(tmp_path):
+    import shutil
+
+    shutil.copy(REPO / "leaderboard" / "leaderboard.json", tmp_path / "leaderboard.json")
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "leaderboard", "--leaderboard",
+                        str(tmp_path / "leaderboard.json"), "--page", "ablations"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0 and r.stdout
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{tmp_path / 'scores'}/" in lines[0] and "copy it beside it" in lines[0]
+    shutil.copytree(REPO / "leaderboard" / "scores", tmp_path / "scores")
+    r = subprocess.run([sys.executable, "-m", "scod_bench.cli", "leaderboard", "--leaderboard",
+                        str(tmp_path / "leaderboard.json"), "--page", "ablations"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0 and r.stderr == ""
+    shown = r.stdout.replace(str(tmp_path / "leaderboard.json"), "leaderboard/leaderboard.json")
+    assert shown == (REPO / "leaderboard" / "ablations.md").read_text()  # every mark back with the folder

@@ -88,10 +88,15 @@ def cmd_submit(args) -> int:
 
 
 def cmd_leaderboard(args) -> int:
-    from scod_bench.evaluation.leaderboard import load, render
+    from scod_bench.evaluation.leaderboard import load, missing_scores, render
 
-    text = render(load(args.leaderboard), args.format, args.sort, path=Path(args.leaderboard), page=args.page,
-                  main_size=args.main_size)
+    doc = load(args.leaderboard)
+    text = render(doc, args.format, args.sort, path=Path(args.leaderboard), page=args.page, main_size=args.main_size)
+    lost = missing_scores(doc, args.leaderboard)
+    if lost and args.format != "json":
+        print(f"scod-bench leaderboard: {len(lost)} entries' per-tuple scores are missing under "
+              f"{Path(args.leaderboard).parent / 'scores'}/ (the folder belongs with the leaderboard file; copy it "
+              "beside it): their significance marks and size tables are left out", file=sys.stderr)
     if args.out:
         write_atomic(args.out, text)
         print(f"wrote {args.out}")

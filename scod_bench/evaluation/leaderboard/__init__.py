@@ -16,7 +16,7 @@ from .pages import render
 from .store import (
     DEFAULT_PATH, MIGRATED_TRAINING_DATA, SCHEMA_PATH, SCHEMA_VERSION, SHORT_NAME_MAX, TRACKS, LeaderboardError,
     Method, Retirement, Submission, backfill_scores, compare_entries, content_of, entry_scores, find_entry, load,
-    load_schema, migrate, new_leaderboard, release_of, retire, short_name_of, submit, track_of, url_of, validate,
+    load_schema, migrate, missing_scores, new_leaderboard, release_of, retire, short_name_of, submit, track_of, url_of, validate,
 )
 from .tables import MAIN_SPLITS, SPLIT_ORDER, entry_roles, format_metric, main_table, significance_marks
 
@@ -24,6 +24,6 @@ __all__ = [
     "DEFAULT_PATH", "MAIN_SPLITS", "MIGRATED_TRAINING_DATA", "SCHEMA_PATH", "SCHEMA_VERSION", "SHORT_NAME_MAX",
     "SPLIT_ORDER", "TRACKS", "LeaderboardError", "Method", "Retirement", "Submission", "backfill_scores",
     "compare_entries", "content_of", "entry_roles", "entry_scores", "find_entry", "format_metric", "load",
-    "load_schema", "main_table", "migrate", "new_leaderboard", "release_of", "render", "render_html",
+    "load_schema", "main_table", "migrate", "missing_scores", "new_leaderboard", "release_of", "render", "render_html",
     "render_markdown", "retire", "short_name_of", "significance_marks", "submit", "track_of", "url_of", "validate",
 ]

@@ -451,7 +451,8 @@ def entry_scores(entry: dict[str, Any], base: Path) -> TupleScores | None:
         return None
     path = base / ref["path"]
     if not path.is_file():
-        raise LeaderboardError(f"{path}: the per-tuple scores of {entry['method']['name']!r} are missing")
+        raise LeaderboardError(f"{path}: the per-tuple scores of {entry['method']['name']!r} are missing; the "
+                               "scores/ folder belongs with the leaderboard file: copy it beside it")
     if sha256_of(path) != ref["sha256"]:
         raise LeaderboardError(f"{path}: does not match the sha256 its entry records (altered or replaced)")
     return read_scores(path)[0]
@@ -462,6 +463,13 @@ def size_label(dataset: dict[str, Any]) -> str:
     split of another size (stored as size name ``custom``)."""
     name = dataset.get("size_name")
     return str(dataset["size"]) if name in (None, "", "custom") else str(name)
+
+
+def missing_scores(doc: dict[str, Any], path: str | Path) -> list[dict[str, Any]]:
+    """Entries whose per-tuple scores file is not under ``path``'s folder (a leaderboard copied without its
+    ``scores/``): the pages leave their significance marks and size tables out."""
+    base = Path(path).parent
+    return [e for e in doc["entries"] if e.get("scores") and not (base / e["scores"]["path"]).is_file()]
 
 
 def find_entry(doc: dict[str, Any], split: str, size_name: str, name: str) -> dict[str, Any]:
