@@ -145,3 +145,23 @@ def test_predict_over_several_splits_refuses_a_manifest_whose_split_name_is_a_pa
                   "--quiet")
     assert res.returncode == 2 and "not a split name" in res.stderr
     assert not (tmp_path / "outside.jsonl").exists() and not (tmp_path / "p").exists()
+
+
+def test_an_entry_submitted_by_evaluate_all_is_the_entry_submit_makes(data_root, tmp_path):
+    from scod_bench.evaluation.leaderboard import load
+
+    tid = _truth_predictions(data_root / "test-id", tmp_path / "a.jsonl")
+    fields = ["--name", "mine", "--training-data", "none"]
+    assert run_cli("evaluate-all", tid, "--data", data_root, "--leaderboard", tmp_path / "all.json", *fields).returncode == 0
+    assert run_cli("submit", tid, "--data", data_root / "test-id", "--leaderboard", tmp_path / "one.json",
+                   *fields).returncode == 0
+    (a,), (b,) = ([e for e in load(tmp_path / n)["entries"] if e["method"]["name"] == "mine"]
+                  for n in ("all.json", "one.json"))
+    assert {k: v for k, v in a.items() if k != "date"} == {k: v for k, v in b.items() if k != "date"}
+
+
+def test_a_leaderboard_with_no_verify_is_refused_before_scoring(data_root, tmp_path):
+    tid = _truth_predictions(data_root / "test-id", tmp_path / "a.jsonl")
+    res = run_cli("evaluate-all", tid, "--data", data_root, "--leaderboard", tmp_path / "lb.json", "--name", "mine",
+                  "--training-data", "none", "--no-verify")
+    assert res.returncode == 2 and "drop --no-verify" in res.stderr and not (tmp_path / "lb.json").exists()

@@ -32,7 +32,7 @@ def cmd_evaluate(args) -> int:
 
 def cmd_evaluate_all(args) -> int:
     from scod_bench.evaluation.evaluate import EvalConfig
-    from scod_bench.evaluation.evaluate_all import evaluate_all, format_table, pair_splits
+    from scod_bench.evaluation.evaluate_all import evaluate_all, format_table, pair_splits, score_all
 
     if args.json:
         check_output_file(args.json)
@@ -40,8 +40,11 @@ def cmd_evaluate_all(args) -> int:
         raise ScodError("--per-tuple adds the per-tuple results to the --json report; pass --json OUT too")
     if args.leaderboard is not None and not args.name:
         raise ScodError("evaluate-all --leaderboard submits every split: pass --name (and submit's other fields)")
+    if args.leaderboard is not None and args.no_verify:
+        raise ScodError("evaluate-all --leaderboard scores verified splits only: drop --no-verify")
     pairs = pair_splits(args.predictions, args.data)
-    result = evaluate_all(pairs, EvalConfig(verify_files=not args.no_verify), args.per_tuple)
+    scored = score_all(pairs, EvalConfig(verify_files=not args.no_verify))
+    result = evaluate_all(pairs, per_tuple=args.per_tuple, scored=scored)
     print(format_table(result))
     if args.json:
         write_atomic(args.json, json.dumps(result, indent=1) + "\n")
@@ -50,7 +53,7 @@ def cmd_evaluate_all(args) -> int:
         from scod_bench.evaluation.leaderboard import submit
 
         for p in pairs:
-            entry = submit(_submission(args, p.predictions, p.data), args.leaderboard)
+            entry = submit(_submission(args, p.predictions, p.data), args.leaderboard, scored=scored[p.split])
             print(f"added {entry['method']['name']!r} on {p.split} ({entry['dataset']['size']} tuples, "
                   f"{entry['track']} track, release {entry['release'] or 'none matched'}) to {args.leaderboard}")
     return 0

@@ -18,6 +18,7 @@ from scod_bench.data.split_format import MANIFEST
 
 from .evaluate import EvalConfig, _fmt, evaluate_with_scores
 from .predictions import PredictionError, shown
+from .tuple_scores import TupleScores
 
 _ID = re.compile(rb'"id"\s*:\s*"([^"\\]{1,200})"')
 _ID_FORM = re.compile(r"^(v\d+[^/]*)/([a-z0-9][a-z0-9-]*)/\d+$")
@@ -71,15 +72,18 @@ def pair_splits(predictions: list[Path], data_root: Path) -> list[SplitPredictio
     return sorted(pairs.values(), key=lambda p: (order.get(p.split, len(order)), p.split))
 
 
-def evaluate_all(pairs: list[SplitPredictions], cfg: EvalConfig = EvalConfig(),
-                 per_tuple: bool = False) -> dict[str, Any]:
-    """Score every pair; the reports by split and the test splits no file was given for."""
-    reports = {}
-    for p in pairs:
-        report, scores = evaluate_with_scores(p.predictions, p.data, cfg)
-        if per_tuple:
-            report["tuples"] = scores.records()
-        reports[p.split] = report
+def score_all(pairs: list[SplitPredictions], cfg: EvalConfig = EvalConfig()) -> dict[str, tuple[dict, TupleScores]]:
+    """``evaluate_with_scores`` of every pair, by split: (report, per-tuple scores)."""
+    return {p.split: evaluate_with_scores(p.predictions, p.data, cfg) for p in pairs}
+
+
+def evaluate_all(pairs: list[SplitPredictions], cfg: EvalConfig = EvalConfig(), per_tuple: bool = False,
+                 scored: dict[str, tuple[dict, TupleScores]] | None = None) -> dict[str, Any]:
+    """The reports by split (``scored``: ``score_all``'s result, else computed here) and the test splits no
+    file was given for; ``per_tuple`` adds each report's per-tuple records as ``"tuples"``."""
+    scored = score_all(pairs, cfg) if scored is None else scored
+    reports = {split: dict(report, tuples=scores.records()) if per_tuple else report
+               for split, (report, scores) in scored.items()}
     return {"splits": reports, "missing": missing_test_splits(list(reports))}
 
 

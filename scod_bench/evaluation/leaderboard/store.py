@@ -275,8 +275,9 @@ def make_entry(sub: Submission, report: dict[str, Any], track: str, release: str
 
 
 def submit(sub: Submission, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = EvalConfig(),
-           lock_timeout_s: float = 120.0) -> dict[str, Any]:
-    """Evaluate and append one entry; returns the entry. Creates the file (with the paper rows) if missing."""
+           lock_timeout_s: float = 120.0, scored: tuple[dict[str, Any], TupleScores] | None = None) -> dict[str, Any]:
+    """Evaluate and append one entry; returns the entry. Creates the file (with the paper rows) if missing.
+    ``scored``: ``evaluate_with_scores(sub.predictions, sub.data, cfg)`` already made (on verified files)."""
     from filelock import FileLock, Timeout
 
     if not sub.method.name.strip():
@@ -291,7 +292,7 @@ def submit(sub: Submission, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = E
     if p.is_file() and not p.stat().st_mode & stat.S_IWUSR:
         raise LeaderboardError(f"leaderboard {p} is read-only (mode {stat.S_IMODE(p.stat().st_mode):o}); make it "
                                "writable (chmod u+w) to submit to it, or pass another --leaderboard")
-    report, scores = evaluate_with_scores(sub.predictions, sub.data, cfg)
+    report, scores = evaluate_with_scores(sub.predictions, sub.data, cfg) if scored is None else scored
     version = report["dataset"]["version"]
     track = track_of(list(sub.training_data), sub.track, version)
     entry = make_entry(sub, report, track, release_of(sub.data, version))
