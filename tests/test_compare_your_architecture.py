@@ -1,5 +1,6 @@
 """docs/compare-your-architecture.md runs as written: its bash blocks, in order, as one script, with the settings
-of its block 0 made small (2 tuples a split, 2 training steps), in a fresh folder."""
+of its block 0 made small (2 tuples a split, 2 training steps, one generation worker: a second one costs more
+start-up than it saves on 2 tuples), in a fresh folder."""
 
 import json
 import os
@@ -13,7 +14,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PAGE = REPO / "docs" / "compare-your-architecture.md"
-SMALL = {"SCOD": str(REPO), "DATA": "data/v1/2", "SIZE": "2", "STEPS": "2"}
+SMALL = {"SCOD": str(REPO), "DATA": "data/v1/2", "SIZE": "2", "STEPS": "2", "WORKERS": "1"}
 """The settings the suite runs the page with (block 0 assigns each one)."""
 STORED = "scod-bench compare --leaderboard"
 """The one command that needs the shipped entries' sizes (mini, full): run apart, see below."""
