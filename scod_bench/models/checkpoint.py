@@ -10,12 +10,12 @@ runs can move and still predict. The source itself is never stored (loading a ch
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import os
 from pathlib import Path
 from typing import Any
 
 from scod_bench.core.errors import ConfigError, ScodError
+from scod_bench.data.manifest import sha256_of
 
 from . import build_model, file_model_parts, is_file_model
 from .postprocess import MaskCleanup
@@ -42,10 +42,6 @@ def model_checkpoint(model_name: str, model, step: int) -> dict[str, Any]:
             "state_dict": model.state_dict(), "step": step}
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _model_file_record(spec: str, checkpoint: Path) -> dict[str, Any]:
     """``{"model": absolute spec, "model_file": {...}}`` for a file model saved at ``checkpoint``."""
     file, cls = file_model_parts(spec)
@@ -53,7 +49,7 @@ def _model_file_record(spec: str, checkpoint: Path) -> dict[str, Any]:
         return {}
     file = file.resolve()
     rel = os.path.relpath(file, Path(checkpoint).resolve().parent)
-    return {"model": f"{file}:{cls}", "model_file": {"relative": Path(rel).as_posix(), "sha256": _sha256(file)}}
+    return {"model": f"{file}:{cls}", "model_file": {"relative": Path(rel).as_posix(), "sha256": sha256_of(file)}}
 
 
 def _locate_model_file(ckpt: dict[str, Any], checkpoint: Path) -> str:
@@ -64,8 +60,10 @@ def _locate_model_file(ckpt: dict[str, Any], checkpoint: Path) -> str:
         return stored
     file, cls = file_model_parts(stored)
     moved = Path(checkpoint).resolve().parent / record["relative"]
+    if moved.suffix != ".py":  # a checkpoint names a Python file of its model, nothing else
+        return stored
     for candidate in (file, moved):
-        if candidate.is_file() and _sha256(candidate) == record.get("sha256"):
+        if candidate.is_file() and sha256_of(candidate) == record.get("sha256"):
             return f"{candidate.resolve()}:{cls}"
     return f"{moved.resolve()}:{cls}" if moved.is_file() and not file.is_file() else stored
 
@@ -89,7 +87,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
 
 def _changed(ckpt: dict[str, Any], spec: str) -> bool:
     record = ckpt.get("model_file")
-    return isinstance(record, dict) and _sha256(file_model_parts(spec)[0]) != record.get("sha256")
+    return isinstance(record, dict) and sha256_of(file_model_parts(spec)[0]) != record.get("sha256")
 
 
 def load_model(name: str | None, checkpoint: str | Path | None, overrides: dict[str, Any] | None = None):
