@@ -3,7 +3,10 @@
 Run directory::
 
     RUN_DIR/run.json                  model name + config, TrainConfig, data paths, software versions
-    RUN_DIR/checkpoints/step-NNNNNNN.pt   full training state every ``checkpoint_every`` steps (last 2 kept)
+    RUN_DIR/checkpoints/step-NNNNNNN.pt   full training state every ``checkpoint_every`` steps and at each
+                                      cycle end (last 2 kept): weights, optimiser, scheduler, step and the
+                                      best validation pass so far ("best": step, score, val, weights), so
+                                      that run.json, metrics.jsonl and this one file resume the run
     RUN_DIR/best.pt                   the weights of the best validation pass so far (``select_on``), with
                                       its "val" metrics and "score"
     RUN_DIR/last.pt                   the last step's weights
@@ -12,7 +15,8 @@ Run directory::
     RUN_DIR/metrics.jsonl             {"step", "loss", "lr", "samples_per_s", "elapsed_s"} and
                                       {"step", "val": {metric: value}, "score"} lines
 
-``run.json`` also records the precision the step ran in (``precision``) and, once the run ends, the
+``run.json`` names its splits by content too (``data_id``, ``val_id``: ``split_identity``), so a run folder
+copied into a fresh clone resumes with the same splits read from other folders. It also records the precision the step ran in (``precision``) and, once the run ends, the
 selected step (``selected``: step, the ``select_on`` rule, its score).
 
 Checkpoints are plain dicts of tensors and primitives, loaded with
@@ -40,12 +44,14 @@ import numpy as np
 
 from scod_bench.core.errors import ConfigError, ScodError
 from scod_bench.core.versions import software_versions
+from scod_bench.data.manifest import read_manifest
 from scod_bench.models import make_config, resolve
 
 from . import file_model_parts, is_file_model
 from .checkpoint import CHECKPOINT_FORMAT, load_checkpoint, model_checkpoint, save_atomic
 from .device import autocast_for, cpu_has_native_bf16, flush_denormals
 from .predict import write_predictions
+from .schedules import Restarts
 
 SELECTABLE_METRICS = ("movable_iou", "immovable_accuracy", "free_space_accuracy", "moved_accuracy", "accuracy",
                       "balanced_accuracy")
@@ -66,7 +72,17 @@ class TrainConfig:
     """Applied to weights, not to biases and norm parameters."""
     eps: float = 1e-8
     scheduler: str = "none"
-    """none | onecycle (linear, 5 % warm-up) | multistep (x0.5 at 50 %, 75 %, 90 % of the steps)."""
+    """none | onecycle (linear, 5 % warm-up) | multistep (x0.5 at 50 %, 75 %, 90 % of the steps) | restarts
+    (cosine with warm restarts, cycles of ``cycle_steps`` x ``cycle_mult``^k steps: ``schedules.Restarts``)."""
+    cycle_steps: int = 0
+    """restarts: length of the first cycle in steps (required there; ``steps`` must be a cycle end)."""
+    cycle_mult: int = 2
+    """restarts: each cycle this many times as long as the one before."""
+    plateau_gain: float = 0.0
+    """restarts: stop at a cycle end whose ``plateau_on`` metric on val gained less than this over the previous
+    cycle end (about one doubling of samples back with ``cycle_mult`` 2); 0 runs to ``steps``."""
+    plateau_on: str = "movable_iou"
+    """The val metric the plateau rule reads."""
     grad_clip: float | None = None
     """Max gradient norm (None: no clipping)."""
     checkpoint_every: int = 100
@@ -183,10 +199,11 @@ def make_train_config(model_cls: type, overrides: dict[str, Any]) -> TrainConfig
     cfg = TrainConfig(**values)
     if cfg.optimizer not in ("adam", "adamw"):
         raise ConfigError(f"optimizer must be adam or adamw, got {cfg.optimizer!r}")
-    if cfg.scheduler not in ("none", "onecycle", "multistep"):
-        raise ConfigError(f"scheduler must be none, onecycle or multistep, got {cfg.scheduler!r}")
+    if cfg.scheduler not in ("none", "onecycle", "multistep", "restarts"):
+        raise ConfigError(f"scheduler must be none, onecycle, multistep or restarts, got {cfg.scheduler!r}")
     if cfg.steps < 1 or cfg.batch_size < 1 or cfg.checkpoint_every < 1:
         raise ConfigError("steps, batch_size and checkpoint_every must be >= 1")
+    _check_restarts(cfg)
     unknown_metrics = set(cfg.select_on.split("+")) - set(SELECTABLE_METRICS)
     if unknown_metrics:
         raise ConfigError(f"select_on names unknown metric(s) {sorted(unknown_metrics)}; choose from "
@@ -228,6 +245,37 @@ def _param_groups(model, weight_decay: float) -> list[dict[str, Any]]:
     return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
 
 
+def _check_restarts(cfg: TrainConfig) -> None:
+    """The restarts fields: a first cycle, a whole number of cycles, a plateau metric the evaluator reports."""
+    if cfg.plateau_on not in SELECTABLE_METRICS:
+        raise ConfigError(f"plateau_on must be one of {list(SELECTABLE_METRICS)}, got {cfg.plateau_on!r}")
+    if not (isinstance(cfg.plateau_gain, (int, float)) and math.isfinite(cfg.plateau_gain) and cfg.plateau_gain >= 0):
+        raise ConfigError(f"plateau_gain must be a finite number >= 0, got {cfg.plateau_gain!r}")
+    if cfg.scheduler != "restarts":
+        if cfg.plateau_gain:
+            raise ConfigError("plateau_gain needs scheduler 'restarts' (the rule compares cycle ends)")
+        return
+    if not (isinstance(cfg.cycle_steps, int) and cfg.cycle_steps >= 1 and isinstance(cfg.cycle_mult, int)
+            and cfg.cycle_mult >= 1):
+        raise ConfigError("scheduler 'restarts' needs integer cycle_steps >= 1 and cycle_mult >= 1")
+    ends = restart_schedule(cfg).ends(cfg.steps)
+    if not ends or ends[-1] != cfg.steps:
+        after = restart_schedule(cfg).ends(cfg.steps * cfg.cycle_mult + cfg.cycle_steps)
+        near = [e for e in after if e > cfg.steps][:1]
+        raise ConfigError(f"steps {cfg.steps} is not the end of a restarts cycle (cycle_steps {cfg.cycle_steps}, "
+                          f"cycle_mult {cfg.cycle_mult}); use {' or '.join(str(e) for e in ends[-1:] + near)}")
+
+
+def restart_schedule(cfg: TrainConfig) -> Restarts:
+    """The ``restarts`` schedule of ``cfg`` (``cycle_steps``, ``cycle_mult``)."""
+    return Restarts(cfg.cycle_steps, cfg.cycle_mult)
+
+
+def cycle_ends(cfg: TrainConfig) -> list[int]:
+    """Steps at which a restarts cycle ends (validated and checkpointed there); [] for other schedulers."""
+    return restart_schedule(cfg).ends(cfg.steps) if cfg.scheduler == "restarts" else []
+
+
 def make_optimizer(model, cfg: TrainConfig):
     import torch
 
@@ -242,6 +290,8 @@ def make_optimizer(model, cfg: TrainConfig):
     elif cfg.scheduler == "multistep":
         marks = sorted({max(1, int(cfg.steps * f)) for f in (0.5, 0.75, 0.9)})
         sched = torch.optim.lr_scheduler.MultiStepLR(opt, marks, gamma=0.5)
+    elif cfg.scheduler == "restarts":
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, restart_schedule(cfg).factor)
     else:
         sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 1.0)
     return opt, sched
@@ -281,13 +331,52 @@ def _load_init(req: TrainRequest, model) -> None:
     model.load_state_dict(ckpt["state_dict"])
 
 
+def split_identity(split_dir: Path) -> dict[str, Any]:
+    """What a split directory holds, wherever it lies: {"version", "split", "rows", "files_sha256"} (the last a
+    SHA-256 over the manifest's sorted (path, sha256) list): two copies of one split have the same identity."""
+    manifest = read_manifest(Path(split_dir))
+    files = sorted([str(f.get("path")), str(f.get("sha256"))] for f in manifest["files"])
+    return {"version": manifest.get("version"), "split": manifest.get("split"),
+            "rows": sum(int(f.get("num_rows") or 0) for f in manifest["files"]),
+            "files_sha256": hashlib.sha256(json.dumps(files).encode()).hexdigest()}
+
+
 def _run_record(req: TrainRequest, model, tcfg: TrainConfig) -> dict[str, Any]:
     rec = {"model": req.model, "model_config": dataclasses.asdict(model.cfg), "train": dataclasses.asdict(tcfg),
            "data": str(req.data), "val": None if req.val is None else str(req.val),
+           "data_id": split_identity(req.data), "val_id": None if req.val is None else split_identity(req.val),
            "parameters": sum(p.numel() for p in model.parameters())}
     if req.init is not None:
         rec["init"] = {"path": str(req.init), "sha256": hashlib.sha256(Path(req.init).read_bytes()).hexdigest()}
     return rec, software_versions()
+
+
+def _resume_key(rec: dict[str, Any]) -> dict[str, Any]:
+    """The part of a run record that a resumed run must share: everything but where the data and the --init
+    file lie (a run moved to a fresh clone reads the same splits from other folders), when the record
+    identifies its splits by content (``data_id``); older records compare their paths too."""
+    if "data_id" not in rec:
+        return rec
+    key = {k: v for k, v in rec.items() if k not in ("data", "val")}
+    if isinstance(key.get("init"), dict):
+        key["init"] = {"sha256": key["init"].get("sha256")}
+    return key
+
+
+def _check_resumable(out: Path, record: dict[str, Any]) -> None:
+    """Refuse ``--resume`` of a run whose run.json names another model, config or data (the fields named)."""
+    try:
+        old = json.loads((out / "run.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ScodError(f"{out / 'run.json'} is unreadable ({exc}); choose another --out") from None
+    if not isinstance(old, dict):
+        raise ScodError(f"{out / 'run.json'} is not a run record; choose another --out")
+    now = _resume_key(json.loads(json.dumps(record)))  # tuples are JSON lists on disk
+    then = _resume_key({k: old.get(k) for k in record if k in old or "data_id" not in old})
+    if then != now:
+        fields = sorted(k for k in now if then.get(k) != now[k])
+        raise ScodError(f"{out} was started with another {', '.join(fields)}; --resume needs the same model, "
+                        "config and data (or choose another --out)")
 
 
 def _checkpoints(out: Path) -> list[Path]:
@@ -344,10 +433,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
     if (out / "run.json").exists() and not req.resume:
         raise ScodError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
     if req.resume and (out / "run.json").exists():
-        old = json.loads((out / "run.json").read_text())
-        if {k: old.get(k) for k in record} != json.loads(json.dumps(record)):  # tuples are JSON lists on disk
-            raise ScodError(f"{out} was started with another model, config or data; --resume needs the same "
-                            "command (or choose another --out)")
+        _check_resumable(out, record)
     precision = step_precision(req.device, tcfg)
     out.mkdir(parents=True, exist_ok=True)
     _write_run_json(out, dict(record, software=software, precision=precision))
@@ -356,7 +442,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
         return _fit_untrainable(req, model, out)
 
     opt, sched = make_optimizer(model, tcfg)
-    start = 0
+    start, state = 0, {}
     if req.resume and existing:
         state = torch.load(existing[-1], map_location=req.device, weights_only=True)
         model.load_state_dict(state["state_dict"])
@@ -364,7 +450,9 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
         sched.load_state_dict(state["scheduler"])
         start = int(state["step"])
         _trim_log(out, start)
-    best = _Best.resume(out, start)
+    best = _Best.resume(out, start, state, req.model, model)
+    ends = cycle_ends(tcfg)
+    plateau = _Plateau(tcfg, ends, _val_history(out, start))
     batches = _Batches(SCODDataset(req.data), tcfg.batch_size, tcfg.seed, tcfg.max_train_tuples)
     augment = tcfg.augment()
     model.train()
@@ -380,7 +468,8 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
     t0, seen, loss_sum, loss_n, last_loss = time.time(), 0, 0.0, 0, math.nan
     val: dict[str, Any] | None = None
 
-    for step in range(start, tcfg.steps):
+    end = tcfg.steps
+    for step in range(start if plateau.stopped is None else tcfg.steps, tcfg.steps):
         batch = augment(*batches(step), seed=tcfg.seed, step=step)
         obs1, obs2, masks = (x.to(req.device) for x in batch)
         last_loss = _step(model, opt, sched, tcfg, req.device, precision, obs1, obs2, masks)
@@ -393,14 +482,8 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
             _log(out, {"step": done, "loss": loss_sum / loss_n, "lr": sched.get_last_lr()[0],
                        "samples_per_s": seen / (time.time() - t0), "elapsed_s": time.time() - t0})
             loss_sum, loss_n = 0.0, 0
-        if done % tcfg.checkpoint_every == 0 or done == tcfg.steps:
-            save_atomic({"format": CHECKPOINT_FORMAT, "model": req.model, "step": done,
-                          "model_config": dataclasses.asdict(model.cfg), "state_dict": model.state_dict(),
-                          "optimizer": opt.state_dict(), "scheduler": sched.state_dict()},
-                         out / "checkpoints" / f"step-{done:07d}.pt")
-            for old in _checkpoints(out)[:-2]:
-                old.unlink()
-        if req.val is not None and ((tcfg.val_every and done % tcfg.val_every == 0) or done == tcfg.steps):
+        if req.val is not None and ((tcfg.val_every and done % tcfg.val_every == 0) or done == tcfg.steps
+                                    or done in ends):
             model.eval()
             with torch.no_grad():
                 val = validate(model, req.val, req.device, tcfg.val_batch_size)
@@ -409,15 +492,63 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
             improved = best.offer(done, score, val, req.model, model)
             _log(out, {"step": done, "val": val, "score": score})
             bar.write(_val_line(done, val, score, tcfg.select_on, best, improved), file=sys.stderr)
+            plateau.offer(done, val)
+        if done % tcfg.checkpoint_every == 0 or done == tcfg.steps or done in ends:
+            # after the validation of this step, so the state holds the best pass up to and including it
+            save_atomic({"format": CHECKPOINT_FORMAT, "model": req.model, "step": done,
+                         "model_config": dataclasses.asdict(model.cfg), "state_dict": model.state_dict(),
+                         "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), **best.record()},
+                        out / "checkpoints" / f"step-{done:07d}.pt")
+            for old in _checkpoints(out)[:-2]:
+                old.unlink()
+        if plateau.stopped is not None:
+            end = done
+            bar.write(f"plateau at step {done:,}: {plateau.stopped['reason']}; the run ends here", file=sys.stderr)
+            break
     bar.close()
-    save_atomic(model_checkpoint(req.model, model, tcfg.steps), out / "last.pt")
-    selected = best.step if best.step is not None else tcfg.steps
+    if plateau.stopped is not None:
+        end = plateau.stopped["step"]
+    if start < end or not (out / "last.pt").exists():
+        save_atomic(model_checkpoint(req.model, model, end), out / "last.pt")
+    selected = best.step if best.step is not None else end
     shutil.copyfile(out / ("best.pt" if best.step is not None else "last.pt"), out / ".model.pt.tmp")
     os.replace(out / ".model.pt.tmp", out / "model.pt")
-    _write_run_json(out, dict(json.loads((out / "run.json").read_text()),
+    ended = {"stopped": plateau.stopped} if plateau.stopped is not None else {}
+    _write_run_json(out, dict(json.loads((out / "run.json").read_text()), **ended,
                               selected={"step": selected, "select_on": tcfg.select_on, "score": best.score}))
-    return {"step": tcfg.steps, "loss": last_loss, "val": val, "selected_step": selected,
+    return {"step": end, "loss": last_loss, "val": val, "selected_step": selected,
             "model_path": str(out / "model.pt")}
+
+
+def _val_history(out: Path, up_to: int) -> dict[int, dict[str, Any]]:
+    """{step: val metrics} of the run's validation passes up to ``up_to`` (from metrics.jsonl)."""
+    path = out / "metrics.jsonl"
+    if not path.exists():
+        return {}
+    passes = (json.loads(ln) for ln in path.read_text().splitlines() if ln.strip())
+    return {int(p["step"]): p["val"] for p in passes if isinstance(p.get("val"), dict) and int(p["step"]) <= up_to}
+
+
+class _Plateau:
+    """The plateau rule of a ``restarts`` run: stop at a cycle end whose ``plateau_on`` val metric gained less
+    than ``plateau_gain`` over the previous cycle end's (an undefined metric counts 0)."""
+
+    def __init__(self, tcfg: TrainConfig, ends: list[int], history: dict[int, dict[str, Any]]):
+        self.gain, self.metric, self.ends = tcfg.plateau_gain, tcfg.plateau_on, set(ends)
+        self.at: list[tuple[int, float]] = []
+        self.stopped: dict[str, Any] | None = None
+        for step in sorted(history):
+            self.offer(step, history[step])
+
+    def offer(self, step: int, val: dict[str, Any]) -> None:
+        """Record the pass at ``step`` if it is a cycle end; sets ``stopped`` when the rule fires."""
+        if step not in self.ends or not self.gain or self.stopped is not None:
+            return
+        self.at.append((step, float(val.get(self.metric) or 0.0)))
+        if len(self.at) >= 2 and self.at[-1][1] - self.at[-2][1] < self.gain:
+            (a, va), (b, vb) = self.at[-2:]
+            self.stopped = {"step": step, "reason": f"val {self.metric} {va:.4f} at step {a:,} -> {vb:.4f} at step "
+                                                    f"{b:,} ({vb - va:+.4f}, under the plateau_gain {self.gain})"}
 
 
 def _step(model, opt, sched, tcfg: TrainConfig, device: str, precision: str, obs1, obs2, masks) -> float:
@@ -447,12 +578,22 @@ def _step(model, opt, sched, tcfg: TrainConfig, device: str, precision: str, obs
 class _Best:
     """The best validation pass so far, kept as RUN_DIR/best.pt (weights, step, val metrics, score)."""
 
-    def __init__(self, out: Path, step: int | None = None, score: float | None = None):
-        self.path, self.step, self.score = out / "best.pt", step, score
+    def __init__(self, out: Path, step: int | None = None, score: float | None = None,
+                 val: dict[str, Any] | None = None, weights: dict[str, Any] | None = None):
+        self.path, self.step, self.score, self.val, self.weights = out / "best.pt", step, score, val, weights
 
     @classmethod
-    def resume(cls, out: Path, step: int) -> "_Best":
-        """The best pass of a resumed run up to ``step`` (a later one is made again, identically)."""
+    def resume(cls, out: Path, step: int, state: dict[str, Any], name: str, model) -> "_Best":
+        """The best pass of a resumed run up to ``step`` (a later one is made again, identically): the one the
+        training state holds (then best.pt is written from it: a run folder needs no best.pt to resume), else
+        best.pt if it is not past ``step``."""
+        kept = state.get("best")
+        if isinstance(kept, dict):
+            best = cls(out, int(kept["step"]), float(kept["score"]), kept["val"], kept["state_dict"])
+            save_atomic({"format": CHECKPOINT_FORMAT, "model": name, "model_config": dataclasses.asdict(model.cfg),
+                         "state_dict": best.weights, "step": best.step, "val": best.val, "score": best.score},
+                        best.path)
+            return best
         path = out / "best.pt"
         if not path.exists():
             return cls(out)
@@ -460,15 +601,22 @@ class _Best:
         if ckpt["step"] > step:
             path.unlink()
             return cls(out)
-        return cls(out, ckpt["step"], ckpt["score"])
+        return cls(out, ckpt["step"], ckpt["score"], ckpt.get("val"), ckpt["state_dict"])
 
     def offer(self, step: int, score: float, val: dict[str, Any], name: str, model) -> bool:
         """Keep ``model`` if ``score`` beats the best so far (ties keep the earlier step)."""
         if self.score is not None and score <= self.score:
             return False
         save_atomic(dict(model_checkpoint(name, model, step), val=val, score=score), self.path)
-        self.step, self.score = step, score
+        self.step, self.score, self.val = step, score, val
+        self.weights = {k: v.detach().clone() for k, v in model.state_dict().items()}
         return True
+
+    def record(self) -> dict[str, Any]:
+        """``{"best": {step, score, val, state_dict}}`` for the training state ({} before the first pass)."""
+        if self.step is None:
+            return {}
+        return {"best": {"step": self.step, "score": self.score, "val": self.val, "state_dict": self.weights}}
 
 
 def _val_line(step: int, val: dict[str, Any], score: float, select_on: str, best: _Best, improved: bool) -> str:

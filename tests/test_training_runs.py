@@ -1,0 +1,130 @@
+"""Long training runs: the warm-restart schedule, its plateau rule, and a run resumed from a fresh clone."""
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+
+import pytest
+import torch
+from killing import kill_when_exists
+
+from scod_bench.core.errors import ConfigError
+from scod_bench.models.diff_unet import DiffUNet
+from scod_bench.models.schedules import Restarts
+from scod_bench.models.train import TrainRequest, make_train_config, train
+
+RESTARTS = {"scheduler": "restarts", "cycle_steps": 2, "cycle_mult": 2, "steps": 6, "batch_size": 2,
+            "checkpoint_every": 1, "log_every": 1, "threads": 1, "lr": 1e-2}
+
+
+def test_restart_cycles_double_and_end_fully_annealed():
+    sched = Restarts(cycle_steps=100, cycle_mult=2)
+    assert sched.ends(1500) == [100, 300, 700, 1500]
+    assert sched.factor(0) == pytest.approx(1 / 5)  # warm-up over the first 5 % of cycle 0
+    assert sched.factor(4) == 1.0
+    for end in (100, 300, 700):
+        assert sched.factor(end - 1) < 1e-3 and sched.factor(end) == 1.0  # annealed, then restarted at the peak
+    assert sched.factor(100 + 100) == pytest.approx(0.5, abs=0.01)  # half-way through cycle 1 (200 steps)
+
+
+def test_a_restarts_run_must_end_on_a_cycle_end():
+    with pytest.raises(ConfigError, match="steps 5 is not the end of a restarts cycle.*use 2 or 6"):
+        make_train_config(DiffUNet, {**RESTARTS, "steps": 5})
+    with pytest.raises(ConfigError, match="plateau_gain needs scheduler 'restarts'"):
+        make_train_config(DiffUNet, {"plateau_gain": 0.01})
+
+
+def test_the_plateau_rule_ends_a_run_at_the_first_cycle_end_that_gains_too_little(tmp_path, generated_split):
+    over = {**RESTARTS, "steps": 14, "plateau_gain": 2.0}  # no pass gains 2 IoU: it stops at the second end
+    req = TrainRequest("diff-unet-small", generated_split, tmp_path / "run", val=generated_split, train_overrides=over)
+    result = train(req, progress=False)
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert result["step"] == 6 and run["stopped"]["step"] == 6 and "under the plateau_gain 2.0" in run["stopped"][
+        "reason"]
+    passes = [json.loads(x)["step"] for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
+              if '"val"' in x]
+    assert passes == [2, 6]  # every cycle end is validated
+    assert torch.load(tmp_path / "run" / "last.pt", weights_only=True)["step"] == 6
+    again = train(TrainRequest(**{**req.__dict__, "resume": True}), progress=False)
+    assert again["step"] == 6  # a resumed run that already reached its plateau trains no further
+
+
+def _copy_split(src, dst):
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _train_cmd(data, out, cfg, *extra):
+    return [sys.executable, "-m", "scod_bench.cli", "train", "--model", "diff-unet-small", "--data", str(data),
+            "--val", str(data), "--config", str(cfg), "--out", str(out), "--quiet", *extra]
+
+
+def _losses(run):
+    return [(r["step"], r["loss"]) for r in map(json.loads, (run / "metrics.jsonl").read_text().splitlines())
+            if "loss" in r]
+
+
+def _git(*args, cwd):
+    subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True,
+                   env={"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+                        "GIT_COMMITTER_EMAIL": "t@t", "PATH": "/usr/bin:/bin"})
+
+
+def test_a_run_committed_mid_way_resumes_in_a_fresh_clone_as_if_never_stopped(tmp_path, generated_split):
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"model": {"width": 8}, "train": RESTARTS}))
+    here = _copy_split(generated_split, tmp_path / "machine-a" / "data")
+    ref = subprocess.run(_train_cmd(here, tmp_path / "ref", cfg), capture_output=True, text=True, timeout=600)
+    assert ref.returncode == 0, ref.stderr
+
+    # machine A: the run is killed after step 3; its folder is committed as the convention says (run.json,
+    # metrics.jsonl and the one latest state file), best.pt and older states left out
+    run = tmp_path / "machine-a" / "runs" / "r"
+    kill_when_exists(_train_cmd(here, run, cfg), run / "checkpoints" / "step-0000004.pt")
+    repo = tmp_path / "repo"
+    kept = repo / "baselines" / "runs" / "r"
+    (kept / "checkpoints").mkdir(parents=True)
+    last = sorted((run / "checkpoints").glob("step-*.pt"))[-1]
+    for f in (run / "run.json", run / "metrics.jsonl"):
+        shutil.copy(f, kept / f.name)
+    shutil.copy(last, kept / "checkpoints" / last.name)
+    assert not (kept / "best.pt").exists() and int(last.stem.split("-")[1]) >= 3
+    _git("init", "-q", cwd=repo)
+    _git("add", "-A", "-f", cwd=repo)
+    _git("commit", "-q", "-m", "state", cwd=repo)
+
+    # machine B: a fresh clone, the same split copied to another folder
+    clone = tmp_path / "machine-b" / "clone"
+    _git("clone", "-q", str(repo), str(clone), cwd=tmp_path)
+    there = _copy_split(generated_split, tmp_path / "machine-b" / "elsewhere" / "data")
+    moved = clone / "baselines" / "runs" / "r"
+    resumed = subprocess.run(_train_cmd(there, moved, cfg, "--resume"), capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+
+    assert _losses(moved) == _losses(tmp_path / "ref")  # the same steps and the same curve
+    a, b = (torch.load(d / "model.pt", weights_only=True) for d in (tmp_path / "ref", moved))
+    assert a["step"] == b["step"] and all(torch.equal(a["state_dict"][k], b["state_dict"][k]) for k in a["state_dict"])
+    assert json.loads((moved / "run.json").read_text())["data"] == str(there)
+
+
+def test_resume_refuses_a_split_with_other_contents_and_names_the_field(tmp_path, generated_split):
+    over = {**RESTARTS, "steps": 2}
+    train(TrainRequest("diff-unet-small", generated_split, tmp_path / "run", train_overrides=over), progress=False)
+    other = _copy_split(generated_split, tmp_path / "other")
+    manifest = json.loads((other / "manifest.json").read_text())
+    manifest["files"] = manifest["files"][:1]
+    (other / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(Exception, match="started with another data_id"):
+        train(TrainRequest("diff-unet-small", other, tmp_path / "run", train_overrides=over, resume=True),
+              progress=False)
+
+
+def test_the_warm_restart_factor_is_what_the_optimiser_applies(tmp_path, generated_split):
+    over = {**RESTARTS, "steps": 2, "lr": 1e-3}
+    train(TrainRequest("diff-unet-small", generated_split, tmp_path / "run", train_overrides=over), progress=False)
+    lrs = [r["lr"] for r in map(json.loads, (tmp_path / "run" / "metrics.jsonl").read_text().splitlines())]
+    sched = Restarts(2, 2)
+    assert lrs == pytest.approx([1e-3 * sched.factor(1), 1e-3 * sched.factor(2)])  # logged after each step
+    assert not math.isnan(lrs[-1])
