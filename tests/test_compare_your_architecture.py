@@ -14,7 +14,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PAGE = REPO / "docs" / "compare-your-architecture.md"
-SMALL = {"SCOD": str(REPO), "DATA": "data/v1/2", "SIZE": "2", "STEPS": "2", "WORKERS": "1"}
+SMALL = {"SCOD": str(REPO), "DATA": "data/v1/2", "SIZE": "2", "STEPS": "2", "BATCH": "2", "WORKERS": "1"}
 """The settings the suite runs the page with (block 0 assigns each one)."""
 STORED = "scod-bench compare --leaderboard"
 """The one command that needs the shipped entries' sizes (mini, full): run apart, see below."""

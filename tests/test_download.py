@@ -60,11 +60,13 @@ def test_second_download_reuses_verified_files(make_req, server, tmp_path):
 def test_partial_file_is_completed(make_req, server, root, tmp_path):
     out = tmp_path / "dl"
     src = sorted((root / "v1" / "mini" / "test-id" / "data").glob("*.parquet"))[0]
-    (out / "data").mkdir(parents=True)
-    (out / "data" / (src.name + ".part")).write_bytes(src.read_bytes()[: len(src.read_bytes()) // 2])
+    from scod_bench.data.download import staging_dir
+
+    (staging_dir(out) / "data").mkdir(parents=True)
+    (staging_dir(out) / "data" / (src.name + ".part")).write_bytes(src.read_bytes()[: len(src.read_bytes()) // 2])
     download_split(make_req(out, server), progress=False)
     assert (out / "data" / src.name).read_bytes() == src.read_bytes()
-    assert not list((out / "data").glob("*.part"))
+    assert not list((out / "data").glob("*.part")) and not staging_dir(out).exists()
 
 
 def test_flipped_byte_fails_naming_the_file_and_leaves_no_bad_file(make_req, root, tmp_path):

@@ -340,7 +340,7 @@ def test_a_significantly_better_later_entry_is_marked_and_a_copy_is_not(preds, g
     submit(_sub(preds, generated_split, "oracle", "gt.jsonl"), lb)
     doc = load(lb)
     md = render_markdown(doc, path=lb, page="ablations")
-    assert f'scod-bench compare --leaderboard {lb} --split test-id --size mini "empty masks" "oracle"' in md
+    assert f"scod-bench compare --leaderboard {lb} --split test-id --size mini 'empty masks' oracle" in md  # shlex
     assert "| [oracle](#a-oracle) ▲ |" in md
     assert "- ▲ oracle: Δ movable IoU +1.000" in md and "vs empty masks (the best before it)" in md
     page = render_html(doc, path=lb)

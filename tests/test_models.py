@@ -24,7 +24,8 @@ from scod_bench.models.train import TrainRequest, train
 PARAMS = {"flownet-s": (38.0e6, 39.5e6), "flownet-s-small": (2.2e6, 2.6e6), "raft": (5.0e6, 5.5e6),
           "raft-small": (0.9e6, 1.1e6), "naive": (0, 0), "aligned-subtraction": (0, 0), "diff-unet": (1.8e6, 2.1e6),
           "diff-unet-small": (0.45e6, 0.52e6), "raft-small-diff": (0.9e6, 1.1e6),
-          "flownet-s-small-diff": (2.2e6, 2.6e6), "diff-unet-small-outcome": (0.46e6, 0.53e6)}
+          "flownet-s-small-diff": (2.2e6, 2.6e6), "diff-unet-small-outcome": (0.46e6, 0.53e6),
+          "raft-small-diff-refine": (0.9e6, 1.1e6)}
 USER_MODEL = '''
 from dataclasses import dataclass
 import torch
@@ -153,7 +154,7 @@ def test_a_model_from_a_user_file_loads_by_path_and_trains(tmp_path, generated_s
     res = train(TrainRequest(f"{f}:TinyNet", generated_split, tmp_path / "run",
                              train_overrides={"steps": 3, "batch_size": 2, "lr": 1e-3}), progress=False)
     assert res["step"] == 3 and (tmp_path / "run" / "model.pt").exists()
-    loaded, name = load_model(None, tmp_path / "run" / "model.pt")
+    loaded, name = load_model(f"{f}:TinyNet", tmp_path / "run" / "model.pt")  # the user names the file
     assert name == f"{f}:TinyNet"
 
 
@@ -206,6 +207,32 @@ def test_init_starts_a_run_from_the_given_weights_and_records_them(tmp_path, gen
     with pytest.raises(ConfigError, match="use the same --model"):
         train(TrainRequest("diff-unet", generated_split, tmp_path / "other", train_overrides=over,
                            init=tmp_path / "start.pt"), progress=False)
+
+
+def test_a_refined_variant_starts_from_the_shared_weights_of_its_base_model_and_predicts_as_it(tmp_path,
+                                                                                               generated_split):
+    torch.manual_seed(3)
+    base = build_model("raft-small-diff", {"iters": 2})
+    torch.save(model_checkpoint("raft-small-diff", base, 0), tmp_path / "base.pt")
+    over = {"steps": 1, "batch_size": 2, "lr": 0.0, "weight_decay": 0.0}
+    train(TrainRequest("raft-small-diff-refine", generated_split, tmp_path / "ft", model_overrides={"iters": 2},
+                       train_overrides=over, init=tmp_path / "base.pt"), progress=False)
+    run = json.loads((tmp_path / "ft" / "run.json").read_text())
+    assert run["init"]["shared_from"] == "raft-small-diff" and run["init"]["fresh"] == ["refine"]
+    refined, _ = load_model(None, tmp_path / "ft" / "model.pt")
+    ds = SCODDataset(generated_split)
+    a, b = ds[0]["obs1"][None], ds[0]["obs2"][None]
+    with torch.no_grad():
+        assert torch.allclose(final_logits(refined.eval()(a, b)), final_logits(base.eval()(a, b)), atol=1e-5)
+
+
+def test_init_refuses_weights_that_do_not_fit_the_model(tmp_path, generated_split):
+    from scod_bench.core.errors import ConfigError
+
+    torch.save(model_checkpoint("raft-small", build_model("raft-small", {"iters": 2}), 0), tmp_path / "base.pt")
+    with pytest.raises(ConfigError, match="whose weights include all of the checkpoint's"):
+        train(TrainRequest("raft-small-diff-refine", generated_split, tmp_path / "ft", model_overrides={"iters": 2},
+                           train_overrides={"steps": 1, "batch_size": 2}, init=tmp_path / "base.pt"), progress=False)
 
 
 def test_a_killed_training_resumes_from_its_last_checkpoint_to_the_same_weights(tmp_path, generated_split):

@@ -35,7 +35,9 @@ def test_a_config_may_name_its_file_model_relative_to_itself_and_agree_with_mode
     write_template("tiny-net", tmp_path / "tiny")
     cfg = tmp_path / "tiny" / "tiny_net.json"
     cfg.write_text(json.dumps(dict(json.loads(cfg.read_text()), model_name="tiny_net.py:TinyNet")))
-    named = config_model(cfg, None)
+    with pytest.raises(ConfigError, match="asks to run the Python file .*tiny_net.py.*--trust-model-file"):
+        config_model(cfg, None)  # a config is data: the file it names runs only when the user says so
+    named = config_model(cfg, None, trust_model_file=True)
     assert Path(named.rpartition(":")[0]).resolve() == (tmp_path / "tiny" / "tiny_net.py").resolve()
     assert config_model(cfg, f"{tmp_path}/tiny/../tiny/tiny_net.py:TinyNet")  # the same file, spelt otherwise
     recipe = REPO / "baselines" / "configs" / "raft-small-diff-mix.json"
@@ -56,7 +58,7 @@ def test_a_checkpoint_of_a_moved_model_file_loads_with_model_pointing_where_it_i
          "--data", generated_split, "--out", tmp_path / "run", "--quiet")
     shutil.move(tmp_path / "tiny", tmp_path / "moved")
     with pytest.raises(ConfigError, match="is not there any more; pass --model PATH/TO/FILE.py:TinyNet"):
-        load_model(None, tmp_path / "run" / "model.pt")
+        load_model(None, tmp_path / "run" / "model.pt", trust_model_file=True)
     model, _ = load_model(f"{tmp_path / 'moved' / 'tiny_net.py'}:TinyNet", tmp_path / "run" / "model.pt")
     assert sum(p.numel() for p in model.parameters()) > 0
 
@@ -76,13 +78,13 @@ def _train_tiny(tmp_path: Path, split: Path, out: Path) -> None:
          tmp_path / "tiny" / "tiny_net.json", "--data", split, "--out", out, "--quiet")
 
 
-def test_a_folder_holding_a_model_file_and_its_run_predicts_after_it_moves(tmp_path, generated_split):
+def test_a_trusted_folder_holding_a_model_file_and_its_run_predicts_after_it_moves(tmp_path, generated_split):
     import shutil
 
     _train_tiny(tmp_path, generated_split, tmp_path / "tiny" / "runs" / "first")
     shutil.move(tmp_path / "tiny", tmp_path / "elsewhere")
     r = _cli("predict", "--checkpoint", tmp_path / "elsewhere" / "runs" / "first" / "model.pt", "--data",
-             generated_split, "--out", tmp_path / "p.jsonl", "--quiet")
+             generated_split, "--out", tmp_path / "p.jsonl", "--quiet", "--trust-model-file")
     assert str(tmp_path / "elsewhere" / "tiny_net.py") in r.stdout
     assert len((tmp_path / "p.jsonl").read_text().splitlines()) == 4
 
@@ -94,5 +96,5 @@ def test_a_model_file_edited_after_training_is_named_rather_than_loaded_silently
     model_file = tmp_path / "tiny" / "tiny_net.py"
     model_file.write_text(model_file.read_text() + "\n# edited\n")
     with pytest.raises(ConfigError, match="has changed since checkpoint .* was saved"):
-        load_model(None, tmp_path / "run" / "model.pt")
+        load_model(None, tmp_path / "run" / "model.pt", trust_model_file=True)
     assert load_model(f"{model_file}:TinyNet", tmp_path / "run" / "model.pt")[0] is not None

@@ -12,6 +12,7 @@ import time
 from scod_bench.core.errors import ScodError
 
 from . import dataset, learning, scoring, simulate, tools
+from .common import OneLineParser
 
 DESCRIPTION = ("Generate, score and compare SC-experiments for the SCOD benchmark "
                "(SAPIEN + ManiSkill3, Fetch).")
@@ -19,7 +20,7 @@ GROUPS = (simulate, dataset, scoring, learning, tools)  # --help lists the comma
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="scod-bench", description=DESCRIPTION)
+    p = OneLineParser(prog="scod-bench", description=DESCRIPTION)
     sub = p.add_subparsers(dest="command", required=True)
     for group in GROUPS:
         group.register(sub)

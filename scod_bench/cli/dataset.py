@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 from scod_bench.core.atomic import write_atomic
 from scod_bench.core.errors import ScodError
 from scod_bench.data.download import DownloadRequest, download_split
 from scod_bench.data.publish import PublishRequest, publish_split
+
+from .common import whole
 
 
 def _parse_shard(text: str) -> tuple[int, int]:
@@ -27,7 +30,9 @@ def cmd_generate(args) -> int:
 
     spec = load_spec(args.split, args.version)
     n = spec.size(args.size)
-    size_name = args.size if not str(args.size).isdigit() else "custom"
+    size_name = "custom" if re.fullmatch(r"[0-9]+", str(args.size)) else args.size
+    if args.out.exists() and not args.out.is_dir():
+        raise ScodError(f"--out {args.out} is a file; give a split directory")
     if args.address is not None and args.engine != "ray":
         raise ScodError("--address needs --engine ray")
     workers = args.workers if args.workers is not None else (0 if args.engine == "ray" else 1)
@@ -124,7 +129,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "(variants in splits/<version>/variants/; default: v1)")
     gen.add_argument("--size", default="mini", help="mini, full or a number of tuples (default: mini)")
     gen.add_argument("--out", type=Path, required=True, help="split directory (created; resumed if present)")
-    gen.add_argument("--workers", type=int, default=None,
+    gen.add_argument("--workers", type=whole(0, 1024), default=None,
                      help="tuples made at once, one simulator each (default: 1 with --engine local; every CPU "
                           "of the Ray cluster with --engine ray)")
     gen.add_argument("--engine", choices=["local", "ray"], default="local",
@@ -134,7 +139,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="--engine ray: address of an existing cluster, e.g. 10.0.0.5:6379 or auto "
                           "(default: start a local Ray instance)")
     gen.add_argument("--shard", default="0/1", help="I/N: make only shards j with j %% N == I (default: 0/1)")
-    gen.add_argument("--shard-size", type=int, default=None, help="rows per Parquet shard (default: the spec's)")
+    gen.add_argument("--shard-size", type=whole(1, 1_000_000), default=None, help="rows per Parquet shard (default: the spec's)")
     gen.add_argument("--record-mcap", action="store_true",
                      help="also write one MCAP log per SC-experiment under DIR/mcap/ (not in the manifest)")
     gen.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -153,7 +158,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="hf://OWNER/NAME (default hf://scod-bench/scod-bench), http(s)://mirror, a directory, or "
                          "'generate': make the split on this machine and verify it against the pinned release")
     dl.add_argument("--engine", choices=["local", "ray"], default="local", help="--source generate: as generate's")
-    dl.add_argument("--workers", type=int, default=None, help="--source generate: as generate's")
+    dl.add_argument("--workers", type=whole(0, 1024), default=None, help="--source generate: as generate's")
     dl.add_argument("--address", default=None, help="--source generate --engine ray: as generate's")
     dl.add_argument("--endpoint", default=None, help="Hugging Face Hub endpoint (default: $HF_ENDPOINT or the Hub)")
     dl.add_argument("--release", type=Path, default=None,

@@ -7,18 +7,19 @@ import re
 import sys
 from pathlib import Path
 
+from scod_bench.core.atomic import check_output_file
 from scod_bench.core.errors import ScodError
 from scod_bench.data.manifest import read_manifest
 from scod_bench.models.template import write_template
 from scod_bench.models.tta import VIEW_SETS
 
-from .common import model_help
+from .common import add_trust_flag, model_help, whole
 
 
 def cmd_train(args) -> int:
     from scod_bench.models.train import TrainRequest, config_model, read_config_file, train
 
-    model = config_model(args.config, args.model)
+    model = config_model(args.config, args.model, args.trust_model_file)
     model_over, train_over = read_config_file(args.config)
     for key in ("steps", "batch_size"):
         if getattr(args, key) is not None:
@@ -60,22 +61,43 @@ def resume_command(args) -> str:
 
 
 def cmd_predict(args) -> int:
-    from scod_bench.models.predict import PredictRequest, predict
+    import os
+    import shutil
 
-    for data, out in _predict_targets(args.data, args.out):
-        res = predict(PredictRequest(args.model, args.checkpoint, data, out, args.swap, args.batch_size,
-                                     args.device, args.threads, args.tta), progress=not args.quiet)
-        views = "" if res["tta"] == "none" else f", test-time views {res['tta']}"
-        print(f"{out}: {res['tuples']} predictions by {res['model']}{views} ({res['ms_per_pair']:.1f} ms per pair)")
+    from scod_bench.models.predict import PredictRequest, check_predict_options, predict
+
+    check_predict_options(args.batch_size, args.threads, args.device)
+    targets = _predict_targets(args.data, args.out)
+    # several splits: every file is written under a staging folder and moved into place only when all are made
+    staging = None if len(targets) == 1 else args.out / f".predict-{os.getpid()}"
+    lines = []
+    try:
+        for data, out in targets:
+            dest = out if staging is None else staging / out.name
+            res = predict(PredictRequest(args.model, args.checkpoint, data, dest, args.swap, args.batch_size,
+                                         args.device, args.threads, args.tta, args.trust_model_file),
+                          progress=not args.quiet)
+            views = "" if res["tta"] == "none" else f", test-time views {res['tta']}"
+            lines.append(f"{out}: {res['tuples']} predictions by {res['model']}{views} "
+                         f"({res['ms_per_pair']:.1f} ms per pair)")
+        if staging is not None:
+            for _, out in targets:
+                os.replace(staging / out.name, out)
+    finally:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+    print("\n".join(lines))
     return 0
 
 
 def _predict_targets(data: list[Path], out: Path) -> list[tuple[Path, Path]]:
     """(split directory, predictions file) pairs: one --data writes --out; several write OUT/<split>.jsonl."""
     if len(data) == 1:
+        check_output_file(out)
         return [(data[0], out)]
     if out.suffix == ".jsonl" or out.is_file():
         raise ScodError(f"with {len(data)} --data splits, --out is a directory (OUT/<split>.jsonl), not {out}")
+    check_output_file(out / "x.jsonl")  # no file on the way to --out
     targets, seen = [], {}
     for d in data:
         split = read_manifest(d).get("split")
@@ -85,7 +107,7 @@ def _predict_targets(data: list[Path], out: Path) -> list[tuple[Path, Path]]:
         if split in seen:
             raise ScodError(f"--data {seen[split]} and {d} are both split {split}; pass one directory per split")
         seen[split] = d
-        targets.append((d, out / f"{split}.jsonl"))
+        targets.append((d, check_output_file(out / f"{split}.jsonl")))
     out.mkdir(parents=True, exist_ok=True)
     return targets
 
@@ -100,12 +122,12 @@ def cmd_calibrate(args) -> int:
     fmt = lambda m: (f"movable IoU {m['movable_iou']:.3f}, immovable {100 * m['immovable_accuracy']:.1f} %, "  # noqa: E731
                      f"free space {100 * m['free_space_accuracy']:.1f} %")
     if args.fit == "views":
-        res = choose_views(args.checkpoint, args.val, args.out, args.device)
+        res = choose_views(args.checkpoint, args.val, args.out, args.device, args.model, args.trust_model_file)
         print(f"{args.out}: {res['model']} with test-time views {res['views']}")
         for views, m in res["val"].items():
             print(f"  val, {views + ':':<10} {fmt(m)}, balanced {100 * m['balanced_accuracy']:.1f} %")
         return 0
-    res = calibrate_checkpoint(args.checkpoint, args.val, args.out, args.device)
+    res = calibrate_checkpoint(args.checkpoint, args.val, args.out, args.device, args.model, args.trust_model_file)
     c, v, p = res["cleanup"], res["val"], res["val_plain"]
     print(f"{args.out}: {res['model']} with threshold {c['threshold']:g}, min blob area {c['min_area']} px")
     print(f"  val, threshold 0.5: {fmt(p)}")
@@ -133,14 +155,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--config", type=Path, default=None,
                     help='JSON {"model_name": NAME, "model": {...Config fields}, "train": {...TrainConfig '
                          'fields}}; baselines/configs/ holds each baseline\'s recipe')
-    tr.add_argument("--steps", type=int, default=None, help="override the number of optimiser steps")
-    tr.add_argument("--batch-size", type=int, default=None, help="override the batch size")
+    tr.add_argument("--steps", type=whole(1, 10**9), default=None, help="override the number of optimiser steps")
+    tr.add_argument("--batch-size", type=whole(1, 1 << 16), default=None, help="override the batch size")
     tr.add_argument("--out", type=Path, required=True, help="run directory")
     tr.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     tr.add_argument("--init", type=Path, default=None, metavar="CKPT",
                     help="fine-tune: start from these weights (a checkpoint of the same model and config)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_trust_flag(tr, "a --config whose model_name is a FILE.py:Class")
     tr.set_defaults(func=cmd_train)
 
     pr = sub.add_parser("predict", help="write predictions (JSONL, RLE masks) of a model on a split",
@@ -160,6 +183,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("--device", default="cpu", help="cpu or cuda (default: cpu)")
     pr.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     pr.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_trust_flag(pr, "a --checkpoint of a FILE.py:Class model, without --model")
     pr.set_defaults(func=cmd_predict)
 
     cb = sub.add_parser("calibrate", help="fit a mask threshold and blob floor, or test-time views, on val (a checkpoint copy)",
@@ -169,6 +193,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "evaluator (mean of the three headline metrics) and write OUT: the same weights "
                                     "with the chosen setting, which predict applies.")
     cb.add_argument("--checkpoint", type=Path, required=True, help="a model.pt")
+    cb.add_argument("--model", default=None,
+                    help="the FILE.py:Class to load a file model's checkpoint into (registered models need none)")
+    add_trust_flag(cb, "a --checkpoint of a FILE.py:Class model, without --model")
     cb.add_argument("--val", type=Path, required=True, help="the validation split to fit on (never a test split)")
     cb.add_argument("--out", type=Path, required=True, help="calibrated checkpoint to write")
     cb.add_argument("--fit", choices=("cleanup", "views"), default="cleanup",

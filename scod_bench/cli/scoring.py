@@ -45,17 +45,19 @@ def cmd_evaluate_all(args) -> int:
     pairs = pair_splits(args.predictions, args.data)
     scored = score_all(pairs, EvalConfig(verify_files=not args.no_verify))
     result = evaluate_all(pairs, per_tuple=args.per_tuple, scored=scored)
+    added = []
+    if args.leaderboard is not None:  # every entry checked (duplicates too) before any is written
+        from scod_bench.evaluation.leaderboard.store import submit_all
+
+        added = submit_all([_submission(args, p.predictions, p.data) for p in pairs], args.leaderboard,
+                           scored=[scored[p.split] for p in pairs])
     print(format_table(result))
     if args.json:
         write_atomic(args.json, json.dumps(result, indent=1) + "\n")
         print(f"report: {args.json}")
-    if args.leaderboard is not None:  # every file scored first: a bad one submits nothing
-        from scod_bench.evaluation.leaderboard import submit
-
-        for p in pairs:
-            entry = submit(_submission(args, p.predictions, p.data), args.leaderboard, scored=scored[p.split])
-            print(f"added {entry['method']['name']!r} on {p.split} ({entry['dataset']['size']} tuples, "
-                  f"{entry['track']} track, release {entry['release'] or 'none matched'}) to {args.leaderboard}")
+    for p, entry in zip(pairs, added):
+        print(f"added {entry['method']['name']!r} on {p.split} ({entry['dataset']['size']} tuples, "
+              f"{entry['track']} track, release {entry['release'] or 'none matched'}) to {args.leaderboard}")
     return 0
 
 
@@ -113,6 +115,10 @@ def cmd_compare(args) -> int:
     from scod_bench.evaluation.evaluate import EvalConfig
     from scod_bench.evaluation.metrics import BootstrapConfig
 
+    if not 100 <= args.resamples <= 1_000_000:
+        raise ScodError(f"--resamples must be between 100 and 1,000,000, got {args.resamples}")
+    if not 0 < args.alpha < 1:
+        raise ScodError(f"--alpha must be between 0 and 1, got {args.alpha}")
     cfg = CompareConfig(BootstrapConfig(resamples=args.resamples), args.alpha, EvalConfig(verify_files=not args.no_verify),
                         args.reference)
     for out in (args.json, args.plot):
@@ -144,8 +150,11 @@ def _committed_sha256(commit: str, path: str) -> str:
     import hashlib
     import subprocess
 
-    try:
-        r = subprocess.run(["git", "show", f"{commit}:{path}"], capture_output=True, timeout=300)
+    if commit.startswith("-") or path.startswith("-"):
+        raise ScodError(f"retire: --commit {commit[:80]!r} / checkpoint {path[:80]!r} starts with '-'; give a commit "
+                        "hash or branch name and a repo-relative path")
+    try:  # --end-of-options: neither the commit nor the path is ever read as an option of git's
+        r = subprocess.run(["git", "show", "--end-of-options", f"{commit}:{path}"], capture_output=True, timeout=300)
     except FileNotFoundError:
         raise ScodError("retire reads the checkpoint from git: install git and run it in the repository root")
     if r.returncode != 0:

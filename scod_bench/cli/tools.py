@@ -11,7 +11,7 @@ from scod_bench.core.errors import ScodError
 from scod_bench.core.versions import software_versions
 from scod_bench.tools.learning_curves import draw, read_run
 
-from .common import add_scene_args, backend_config, scene_configs
+from .common import add_scene_args, add_trust_flag, backend_config, finite, scene_configs, whole
 
 
 def cmd_map(args) -> int:
@@ -20,6 +20,8 @@ def cmd_map(args) -> int:
     from scod_bench.tools.immovable_map import MapConfig, ModelClassifier, config_meta, oracle, run_maps, write_map
 
     checkpoints = args.checkpoint or []
+    if args.out.exists() and not args.out.is_dir():
+        raise ScodError(f"--out {args.out} is a file; give a directory for the map")
     if not args.oracle and args.model is None and not checkpoints:
         raise ScodError("give --oracle, --model NAME and/or --checkpoint CKPT [CKPT ...]")
     if args.model is not None and len(checkpoints) > 1:
@@ -33,7 +35,7 @@ def cmd_map(args) -> int:
 
     specs = [(args.model, c) for c in checkpoints] or ([(args.model, None)] if args.model else [])
     for model_name, ckpt in specs:
-        model, name = load_model(model_name, ckpt)
+        model, name = load_model(model_name, ckpt, trust_model_file=args.trust_model_file)
         key = name if name not in classifiers else f"{name}-{len(classifiers)}"
         classifiers[key], names[key] = ModelClassifier(model), f"{name} ({ckpt})" if ckpt else name
     layout = build_layout(scene)
@@ -134,13 +136,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                                     "geometric truth 'an immovable object lies in the swept reach'.")
     add_scene_args(mp, out_help="output directory: map.png, map.csv, map.json, or one subdirectory per "
                                  "predictor when several are given (overwritten)")
-    mp.add_argument("--grid", type=float, default=0.5, help="grid step, m (default: 0.5)")
-    mp.add_argument("--headings", type=int, default=8, help="base yaws per position (default: 8)")
-    mp.add_argument("--experiments", type=int, default=3, help="SC-experiments per pose (default: 3)")
+    mp.add_argument("--grid", type=finite(0.05, 10.0), default=0.5, help="grid step, m (default: 0.5)")
+    mp.add_argument("--headings", type=whole(1, 360), default=8, help="base yaws per position (default: 8)")
+    mp.add_argument("--experiments", type=whole(1, 1000), default=3, help="SC-experiments per pose (default: 3)")
     mp.add_argument("--oracle", action="store_true", help="classify with the exact labeller (combinable with models)")
     mp.add_argument("--model", default=None, help="classify with this model (name or FILE.py:Class)")
     mp.add_argument("--checkpoint", type=Path, nargs="+", default=None,
                     help="model weights (RUN_DIR/model.pt); several give one map each from the same experiments")
+    add_trust_flag(mp, "a --checkpoint of a FILE.py:Class model, without --model")
     mp.set_defaults(func=cmd_map)
 
     sh = sub.add_parser("show", help="draw a grid of tuples (images, true and predicted masks) as a PNG",
@@ -149,9 +152,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     sh.add_argument("--data", type=Path, required=True, help="split directory")
     sh.add_argument("--predictions", type=Path, default=None, help="predictions .jsonl for the same split")
     sh.add_argument("--ids", nargs="+", default=None, help="tuple ids to show (default: a sample)")
-    sh.add_argument("--sample", type=int, default=6, help="rows when --ids is not given, balanced over outcomes (default: 6)")
+    sh.add_argument("--sample", type=whole(1, 10_000), default=6, help="rows when --ids is not given, balanced over outcomes (default: 6)")
     sh.add_argument("--seed", type=int, default=0, help="sampling seed (default: 0)")
-    sh.add_argument("--scale", type=int, default=2, help="pixel scale of each image (default: 2)")
+    sh.add_argument("--scale", type=whole(1, 16), default=2, help="pixel scale of each image (default: 2)")
     sh.add_argument("--errors", action="store_true",
                     help="with --predictions: only the errors, worst first (wrong outcomes, then moved tuples by "
                          "pair IoU below --iou-below), at most --sample rows")
@@ -185,7 +188,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="validation metric: movable_iou, balanced_accuracy, immovable_accuracy, free_space_accuracy "
                          "or score (the run's select_on sum) (default: movable_iou)")
     cu.add_argument("--label", nargs="+", default=None, help="legend names, one per run (default: directory names)")
-    cu.add_argument("--smooth", type=int, default=20, help="loss: trailing mean over N logged points (default: 20)")
+    cu.add_argument("--smooth", type=whole(1, 10_000), default=20, help="loss: trailing mean over N logged points (default: 20)")
     cu.add_argument("--title", default=None, help="figure title")
     cu.set_defaults(func=cmd_curves)
 

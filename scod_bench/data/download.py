@@ -9,10 +9,13 @@ Sources (``--source``):
 * a local directory.
 
 Every source has the layout ``<root>/<version>/<size>/<split>/`` holding
-``manifest.json``, ``README.md`` and ``data/*.parquet``. Each file is downloaded
-to ``<name>.part``, checked (bytes and sha256) and only then renamed; the
-manifest is written last, so a directory with a ``manifest.json`` is complete and
-verified. Files already present with the right hash are kept (resume).
+``manifest.json``, ``README.md`` and ``data/*.parquet``. A download never costs what was there: it fills a
+staging folder beside ``--out`` (``.<name>.download``, ``staging_dir``), where each file is downloaded to
+``<name>.part``, checked (bytes and sha256) and renamed; then the whole split is checked against the pinned
+release for exactly the version, size and split asked for, and only then does the staging folder replace
+``--out`` in one rename. On a refusal ``--out`` is as it was and the staging folder is removed, except after
+a transfer that can resume (a stall, a dropped connection), whose ``.part`` files stay there for the next
+run. Files already verified, in the staging folder or in ``--out``, are reused.
 
 What a mirror cannot do (each refused with one line, tested against servers on 127.0.0.1): send more
 bytes than the manifest lists for a file (the transfer stops at size + 1 byte), a manifest over
@@ -39,12 +42,10 @@ from typing import IO, Any, Callable
 
 from scod_bench.core.errors import ScodError
 
-from .manifest import DownloadError, SplitError, check_manifest_doc, safe_member, verify_file
+from .manifest import MANIFEST_CAP, DownloadError, SplitError, check_manifest_doc, safe_member, verify_file
 from .split_format import MANIFEST
 
 DEFAULT_SOURCE = "hf://scod-bench/scod-bench"
-MANIFEST_CAP = 16 << 20
-"""The largest manifest.json accepted (the full train-mix's is about 200 KB)."""
 README_CAP = 1 << 20
 STALL_BYTES = 16 << 10
 """A transfer must receive at least this many bytes in every ``stall_s`` seconds."""
@@ -68,15 +69,27 @@ class DownloadRequest:
     """Seconds in which a transfer must receive ``STALL_BYTES`` (and the longest wait for one read)."""
 
 
+class ResumableError(DownloadError):
+    """A transfer that stopped part-way (stall, dropped connection): its ``.part`` stays for the next run."""
+
+
 def _rel(req: DownloadRequest) -> str:
     return f"{req.version}/{req.size}/{req.split}"
 
 
+def staging_dir(out: Path) -> Path:
+    """The folder a download of ``out`` fills before it replaces ``out``: ``<parent>/.<name>.download``."""
+    out = Path(out)
+    return out.parent / f".{out.name}.download"
+
+
 def check_manifest(m: dict[str, Any], req: DownloadRequest, out: Path) -> list[tuple[Path, dict]]:
     """Validate a manifest for ``req``; returns (destination, entry) per data file."""
-    for key, want in (("dataset", "scod-bench"), ("version", req.version), ("split", req.split)):
+    for key, want in (("dataset", "scod-bench"), ("version", req.version), ("split", req.split),
+                      ("size_name", req.size)):
         if m.get(key) != want:
-            raise DownloadError(f"manifest {key} is {m.get(key)!r}, expected {want!r}: wrong source or split")
+            raise DownloadError(f"manifest {key} is {str(m.get(key))[:80]!r}, expected {want!r}: the source "
+                                f"serves another split at {_rel(req)}; use another source")
     seen: set[str] = set()
     out_entries = []
     for f in m["files"]:
@@ -134,7 +147,7 @@ class _Fetcher:
                 got += len(chunk)
                 if time.monotonic() - window >= self.stall_s:
                     if got < STALL_BYTES:
-                        raise DownloadError(f"{where}: stalled ({got} bytes in the last {self.stall_s:g} s); kept "
+                        raise ResumableError(f"{where}: stalled ({got} bytes in the last {self.stall_s:g} s); kept "
                                             f"{have:,} bytes in {dest.name}, run the command again to resume")
                     window, got = time.monotonic(), 0
 
@@ -169,9 +182,11 @@ class _HttpFetcher(_Fetcher):
             if exc.code == 416 and have:  # the server says the range is past the end: start over
                 dest.unlink(missing_ok=True)
                 return self.fetch(rel, dest, limit, on_bytes)
+            if exc.code >= 500:  # the server's trouble, not the file's: what arrived stays for the next run
+                raise ResumableError(f"{url}: HTTP {exc.code}; run the command again to resume") from None
             raise DownloadError(f"{url}: HTTP {exc.code}") from None
         except (urllib.error.URLError, http.client.HTTPException, OSError) as exc:
-            raise DownloadError(f"{url}: {exc}; what arrived is kept, run the command again to resume") from None
+            raise ResumableError(f"{url}: {exc}; what arrived is kept, run the command again to resume") from None
 
 
 def _range_starts_at(content_range: str | None, start: int) -> bool:
@@ -219,8 +234,8 @@ def _pinned_first(req: DownloadRequest) -> None:
 
     if not req.release_check:
         return
-    try:
-        release_entry(load_release(req.version.split("+")[0], req.release_file), req.split, req.size)
+    try:  # the whole version: a variant (v1+res256) is checked only against a release that pins it
+        release_entry(load_release(req.version, req.release_file), req.split, req.size)
     except ScodError as exc:
         raise DownloadError(f"{exc}; nothing to check a download against: pass --no-release-check to download it "
                             "checked against its own manifest only") from None
@@ -244,60 +259,121 @@ def _fetch_manifest(fetcher: _Fetcher, req: DownloadRequest, out: Path) -> tuple
     return doc, check_manifest(doc, req, out)
 
 
-def _release_verdict(req: DownloadRequest, out: Path, entries: list[tuple[Path, dict]]) -> str:
-    """``verify``'s verdict line for the downloaded split; not the release: its files removed, DownloadError."""
+def _release_verdict(req: DownloadRequest, staged: Path) -> str:
+    """``verify``'s verdict line for the staged split, which must be the pinned (version, size, split) asked
+    for, whole; otherwise DownloadError (the caller removes the staging folder)."""
     from .verify import verify_split
 
-    report = verify_split(out, req.release_file)
-    if report.verdict == "match":
+    report = verify_split(staged, req.release_file)
+    asked = (req.version, req.size, req.split)
+    if report.verdict == "match" and report.prefix_of is None and (report.version, report.size_name,
+                                                                   report.split) == asked:
         return report.lines()[0]
-    for dest, _ in entries:
-        dest.unlink(missing_ok=True)
-    (out / MANIFEST).unlink(missing_ok=True)
     raise DownloadError(f"{req.source} serves files that match their own manifest.json but are not the "
-                        f"{req.version} release ({report.lines()[0]}); removed them. Use another source, or "
-                        f"scod-bench download --source generate")
+                        f"{' '.join(asked)} release split ({report.lines()[0]}); removed them, --out is unchanged. "
+                        "Use another source, or scod-bench download --source generate")
+
+
+def _check_out(out: Path) -> None:
+    """``--out`` may be missing, an empty folder or a split directory (it is replaced); nothing else."""
+    if out.is_symlink():
+        raise DownloadError(f"--out {out} is a symbolic link; give the real folder")
+    if out.exists() and not out.is_dir():
+        raise DownloadError(f"--out {out} is a file, not a split directory; choose another --out")
+    if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
+        raise DownloadError(f"--out {out} holds files but no {MANIFEST}: not a split directory; choose an empty "
+                            "or new folder (a download replaces --out whole)")
+
+
+def _stage_shard(fetcher: _Fetcher, req: DownloadRequest, dest: Path, old: Path, entry: dict,
+                 on_bytes: Callable[[int], None]) -> bool:
+    """Put one verified shard at ``dest`` (staging): already there, taken from ``old`` (the current --out)
+    when it verifies, or fetched. True when no byte was fetched."""
+    if _no_link(dest).exists() and verify_file(dest, entry) is None:
+        on_bytes(entry["bytes"])
+        return True
+    if old.is_file() and not old.is_symlink() and verify_file(old, entry) is None:
+        dest.unlink(missing_ok=True)
+        _no_link(dest.parent).mkdir(parents=True, exist_ok=True)
+        try:
+            os.link(old, dest)
+        except OSError:
+            shutil.copyfile(old, dest)
+        on_bytes(entry["bytes"])
+        return True
+    _fetch_shard(fetcher, req, dest, entry, on_bytes)
+    return False
+
+
+def _replace(out: Path, staged: Path) -> None:
+    """Put ``staged`` at ``out`` by renames: the old split moves aside first and is removed last."""
+    if not out.exists():
+        os.replace(staged, out)
+        return
+    aside = out.parent / f".{out.name}.replaced-{os.getpid()}"
+    os.replace(out, aside)
+    try:
+        os.replace(staged, out)
+    except OSError:
+        os.replace(aside, out)
+        raise
+    shutil.rmtree(aside, ignore_errors=True)
 
 
 def download_split(req: DownloadRequest, progress: bool = True) -> dict[str, Any]:
-    """Download and verify; returns {"files": n, "reused": k, "out": path, "release": verdict line or None}."""
-    from tqdm import tqdm
-
+    """Download and verify; returns {"files": n, "reused": k, "out": path, "release": verdict line or None}.
+    ``req.out`` is replaced only by a split that passed every check; on a refusal it is unchanged."""
     out = Path(req.out)
     _pinned_first(req)
+    _check_out(out)
+    staged = _no_link(staging_dir(out))
+    if staged.exists() and not staged.is_dir():
+        raise DownloadError(f"{staged} is a file; remove it and run again")
     fetcher, cleanup = _fetcher_for(req)
+    keep = False
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        _no_link(out / MANIFEST).unlink(missing_ok=True)  # present again only once everything verifies
-        _no_link(out / "data")
-        manifest, entries = _fetch_manifest(fetcher, req, out)
-        if (out / "data").is_file():
-            raise DownloadError(f"{out / 'data'} is a file, not the shards' folder; remove it and run again")
-        reused = 0
-        bar = tqdm(total=sum(e["bytes"] for _, e in entries), unit="B", unit_scale=True, disable=not progress,
-                   desc=f"{req.version}/{req.split}")
-        for dest, entry in entries:
-            if _no_link(dest).exists() and verify_file(dest, entry) is None:
-                reused += 1
-                bar.update(entry["bytes"])
-                continue
-            _fetch_shard(fetcher, req, dest, entry, bar.update)
-        bar.close()
-        readme = _no_link(out / ".README.md.part")
-        try:
-            fetcher.fetch("README.md", readme, README_CAP)
-            os.replace(readme, _no_link(out / "README.md"))
-        except DownloadError:
-            readme.unlink(missing_ok=True)
-        manifest = dict(manifest, source="downloaded", downloaded_from=req.source)
-        tmp = _no_link(out / ".manifest.json.tmp")
-        tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
-        os.replace(tmp, out / MANIFEST)
-        verdict = _release_verdict(req, out, entries) if req.release_check else None
-        return {"files": len(entries), "reused": reused, "out": str(out), "release": verdict}
+        staged.mkdir(parents=True, exist_ok=True)
+        result = _download_into(fetcher, req, staged, out, progress)
+        _replace(out, staged)
+        return dict(result, out=str(out))
+    except ResumableError:
+        keep = True  # the .part files resume on the next run
+        raise
     finally:
+        if not keep:
+            shutil.rmtree(staged, ignore_errors=True)
         if cleanup is not None:
             shutil.rmtree(cleanup, ignore_errors=True)
+
+
+def _download_into(fetcher: _Fetcher, req: DownloadRequest, staged: Path, out: Path,
+                   progress: bool) -> dict[str, Any]:
+    """Fill ``staged`` with the verified split (``out``'s verified shards reused) and check the release."""
+    from tqdm import tqdm
+
+    _no_link(staged / MANIFEST).unlink(missing_ok=True)  # present again only once everything verifies
+    _no_link(staged / "data")
+    manifest, entries = _fetch_manifest(fetcher, req, staged)
+    if (staged / "data").is_file():
+        raise DownloadError(f"{staged / 'data'} is a file, not the shards' folder; remove it and run again")
+    reused = 0
+    bar = tqdm(total=sum(e["bytes"] for _, e in entries), unit="B", unit_scale=True, disable=not progress,
+               desc=f"{req.version}/{req.split}")
+    for dest, entry in entries:
+        reused += _stage_shard(fetcher, req, dest, out / dest.relative_to(staged), entry, bar.update)
+    bar.close()
+    readme = _no_link(staged / ".README.md.part")
+    try:
+        fetcher.fetch("README.md", readme, README_CAP)
+        os.replace(readme, _no_link(staged / "README.md"))
+    except DownloadError:
+        readme.unlink(missing_ok=True)
+    manifest = dict(manifest, source="downloaded", downloaded_from=req.source)
+    tmp = _no_link(staged / ".manifest.json.tmp")
+    tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, staged / MANIFEST)
+    verdict = _release_verdict(req, staged) if req.release_check else None
+    return {"files": len(entries), "reused": reused, "release": verdict}
 
 
 def _fetch_shard(fetcher: _Fetcher, req: DownloadRequest, dest: Path, entry: dict,
@@ -312,7 +388,7 @@ def _fetch_shard(fetcher: _Fetcher, req: DownloadRequest, dest: Path, entry: dic
         fetcher.fetch(entry["path"], part, size, on_bytes)
     got = part.stat().st_size if part.exists() else 0
     if got < size:
-        raise DownloadError(f"{entry['path']}: the transfer ended at {got:,} of {size:,} bytes; kept "
+        raise ResumableError(f"{entry['path']}: the transfer ended at {got:,} of {size:,} bytes; kept "
                             f"{part.name}, run the command again to resume")
     problem = verify_file(part, entry)
     if problem:

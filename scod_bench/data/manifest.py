@@ -53,6 +53,10 @@ def safe_member(out: Path, rel: str) -> Path:
 
 
 
+MANIFEST_CAP = 16 << 20
+"""The largest manifest.json read (the full train-mix's is about 200 KB)."""
+
+
 class SplitError(ScodError):
     """A split directory that cannot be read as its manifest describes it."""
 
@@ -65,6 +69,8 @@ def read_manifest(split_dir: Path) -> dict:
     if not path.is_file():
         raise SplitError(f"{split_dir} has no {MANIFEST}; point at a split directory made by scod-bench generate "
                          "or scod-bench download")
+    if path.stat().st_size > MANIFEST_CAP:
+        raise SplitError(f"{path} is {path.stat().st_size:,} bytes, more than a manifest's {MANIFEST_CAP:,}; {fix}")
     try:
         doc = json.loads(path.read_bytes())
     except (OSError, ValueError, RecursionError) as exc:

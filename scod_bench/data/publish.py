@@ -10,13 +10,18 @@ Destinations (``--to``):
   ``endpoint`` or ``$HF_ENDPOINT`` selects another Hub server, the token comes
   from ``$HF_TOKEN`` or the Hub client's login.
 
-Every file is verified against the manifest before anything is published.
+Every file is verified against the manifest before anything is published. The destination is built only
+from validated names (a version such as ``v1`` or ``v1+res256``, ``mini`` or ``full``, a split name: no
+separators, nothing that leaves ``--to``); a symbolic link on the way to it, or inside it, is refused; an
+existing split there is replaced only with ``overwrite`` (moved aside, the new copy renamed in, the old one
+removed last), and a folder there that is not a published split is never replaced.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -24,10 +29,13 @@ from typing import Any
 
 from scod_bench.core.errors import ScodError
 
-from .manifest import DownloadError, safe_member, verify_file
+from .manifest import DownloadError, SplitError, read_manifest, safe_member, verify_file
 from .split_format import CARD, DATA_DIR, MANIFEST
 
 PUBLISHED = (MANIFEST, CARD)
+VERSION_NAME = re.compile(r"v[0-9]{1,4}(\+[a-z0-9][a-z0-9-]{0,31})?")
+"""A dataset version as ``generate`` writes it: ``v1``, or a variant such as ``v1+res256``."""
+SPLIT_NAME = re.compile(r"[a-z0-9][a-z0-9-]{0,63}")
 
 
 class PublishError(ScodError):
@@ -47,13 +55,20 @@ class PublishRequest:
 
 
 def _checked_manifest(split_dir: Path) -> tuple[dict[str, Any], list[Path]]:
-    mpath = split_dir / MANIFEST
-    if not mpath.is_file():
+    if not (split_dir / MANIFEST).is_file():
         raise PublishError(f"{split_dir} has no manifest.json; finish it with scod-bench generate first")
-    manifest = json.loads(mpath.read_text())
+    try:
+        manifest = read_manifest(split_dir)
+    except SplitError as exc:
+        raise PublishError(str(exc)) from None
     if manifest.get("size_name") not in ("mini", "full"):
-        raise PublishError(f"{split_dir} is a custom size ({manifest.get('size')} tuples); only mini and full "
-                           "splits are published (download fetches <version>/<mini|full>/<split>)")
+        raise PublishError(f"{split_dir} is a custom size ({str(manifest.get('size'))[:40]} tuples); only mini and "
+                           "full splits are published (download fetches <version>/<mini|full>/<split>)")
+    for key, pattern in (("version", VERSION_NAME), ("split", SPLIT_NAME)):
+        value = manifest.get(key)
+        if not (isinstance(value, str) and pattern.fullmatch(value)):
+            raise PublishError(f"{split_dir}/manifest.json names its {key} {str(value)[:80]!r}, not a release name "
+                               f"such as {'v1' if key == 'version' else 'test-id'}; generate the split again")
     files = []
     for entry in manifest["files"]:
         try:
@@ -75,27 +90,62 @@ def relative_root(manifest: dict[str, Any]) -> str:
     return f"{manifest['version']}/{manifest['size_name']}/{manifest['split']}"
 
 
+def _no_links_to(root: Path, dest: Path) -> None:
+    """Refuse a symbolic link at ``root`` or at any folder or file between it and ``dest``, or inside ``dest``."""
+    at = root
+    for part in (Path(),) + tuple(Path(p) for p in dest.relative_to(root).parts):
+        at = at / part
+        if at.is_symlink():
+            raise PublishError(f"{at} is a symbolic link inside the mirror; publish writes no file through a link "
+                               "(remove it, or publish to another --to)")
+    if dest.is_dir():
+        for p in dest.rglob("*"):
+            if p.is_symlink():
+                raise PublishError(f"{p} is a symbolic link inside the mirror; publish writes no file through a "
+                                   "link (remove it, or publish to another --to)")
+
+
+def _same_split(dest: Path, manifest: dict[str, Any]) -> bool | None:
+    """True: ``dest`` holds this split; False: another published split; None: not a published split."""
+    try:
+        return read_manifest(dest).get("files") == manifest["files"]
+    except SplitError:
+        return None
+
+
 def _publish_local(req: PublishRequest, manifest: dict[str, Any], files: list[Path]) -> Path:
-    dest = Path(req.to) / relative_root(manifest)
+    root = Path(req.to)
+    if root.exists() and not root.is_dir():
+        raise PublishError(f"--to {root} is a file; give a mirror directory")
+    dest = root / relative_root(manifest)
+    _no_links_to(root, dest)
     if dest.exists():
-        old = dest / MANIFEST
-        if old.is_file() and json.loads(old.read_text()).get("files") == manifest["files"]:
+        same = _same_split(dest, manifest)
+        if same:
             return dest  # the same split is already there
+        if same is None:
+            raise PublishError(f"{dest} exists and is not a published split (no readable manifest.json); it is left "
+                               "as it is: remove it yourself or publish to another --to")
         if not req.overwrite:
             raise PublishError(f"{dest} already holds a different split; pass --overwrite to replace it")
+    dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
+    aside = dest.with_name(f".{dest.name}.{os.getpid()}.old")
     try:
         for path in files + [req.split_dir / n for n in PUBLISHED]:
             target = tmp / path.relative_to(req.split_dir)
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, target)
         if dest.exists():
-            shutil.rmtree(dest)
-        dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(dest, aside)
         os.replace(tmp, dest)
+    except OSError as exc:
+        if aside.exists() and not dest.exists():
+            os.replace(aside, dest)
+        raise PublishError(f"cannot write {dest} ({exc.strerror or exc}); nothing was published") from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(aside, ignore_errors=True)
     return dest
 
 

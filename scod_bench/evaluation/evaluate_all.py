@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from scod_bench.core.input_files import file_problem
 from scod_bench.core.split_roles import TEST_SPLITS
 from scod_bench.data.split_format import MANIFEST
 
@@ -36,6 +37,11 @@ class SplitPredictions:
 
 def predictions_split(path: Path) -> str:
     """The split named by the first id of a predictions file; PredictionError if there is none."""
+    problem = file_problem(path)
+    if problem == "is a directory":
+        raise PredictionError(f"predictions file {path} is a directory; pass the .jsonl files")
+    if problem:
+        raise PredictionError(f"predictions file {path} {problem}; pass a .jsonl file")
     try:
         with open(path, "rb") as f:  # at most 1 MiB of the first non-blank line is read
             raw = next((line for line in iter(lambda: f.readline(1 << 20), b"") if line.strip()), b"")

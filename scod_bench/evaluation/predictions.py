@@ -24,6 +24,7 @@ from typing import IO, Any, Iterator
 import numpy as np
 
 from scod_bench.core.errors import ScodError
+from scod_bench.core.input_files import file_problem
 from scod_bench.core.tuples import OUTCOMES
 
 from . import rle
@@ -174,8 +175,9 @@ class PredictionReader:
         self.shape = shape
         self._hash = hashlib.sha256()
         self.sha256: str | None = None
-        if not self.path.is_file():
-            raise PredictionError(f"predictions file {self.path} does not exist")
+        problem = file_problem(self.path)
+        if problem:
+            raise PredictionError(f"predictions file {self.path} {problem}; pass a .jsonl file")
 
     def __iter__(self) -> Iterator[Prediction]:
         n = 0

@@ -15,6 +15,7 @@ ids, manifest and card carry the variant's version label (``v1+res256``).
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
@@ -71,7 +72,7 @@ class SplitSpec:
 
     def size(self, size: str | int) -> int:
         """Number of tuples for ``size`` ("mini", "full" or an integer)."""
-        if isinstance(size, int) or str(size).isdigit():
+        if isinstance(size, int) or re.fullmatch(r"[0-9]{1,9}", str(size)):  # ASCII digits: "３" is not 3
             n = int(size)
             if n <= 0:
                 raise ConfigError(f"--size must be positive, got {n}")
@@ -125,6 +126,9 @@ def _variant_overrides(base: str, variant: str) -> dict:
 def load_spec(name: str, version: str = "v1") -> SplitSpec:
     """Load and validate ``splits/<version>/<name>.json`` (``version`` may name a variant: ``v1+res256``)."""
     base, variant = parse_version(version)
+    if not (isinstance(name, str) and re.fullmatch(r"[a-z0-9][a-z0-9-]{0,63}", name)):
+        known = ", ".join(list_splits(base)) or "none"
+        raise ConfigError(f"split {str(name)[:60]!r} is not a split name (known: {known})")
     path = splits_dir() / base / f"{name}.json"
     if not path.exists() or path.name == RELEASE_FILE:
         known = ", ".join(list_splits(base)) or "none"

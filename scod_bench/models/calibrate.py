@@ -112,10 +112,12 @@ def fit_cleanup(model, val: Path, device: str = "cpu") -> tuple[MaskCleanup, dic
     return best[1], best[2], plain
 
 
-def calibrate_checkpoint(checkpoint: Path, val: Path, out: Path, device: str = "cpu") -> dict[str, Any]:
-    """Fit the cleanup of ``checkpoint``'s model on ``val`` and write ``out`` (same weights + ``postprocess``)."""
+def calibrate_checkpoint(checkpoint: Path, val: Path, out: Path, device: str = "cpu", model_name: str | None = None,
+                         trust_model_file: bool = False) -> dict[str, Any]:
+    """Fit the cleanup of ``checkpoint``'s model on ``val`` and write ``out`` (same weights + ``postprocess``);
+    ``model_name`` / ``trust_model_file`` as in ``checkpoint.load_model``."""
 
-    model, name = load_model(None, checkpoint)
+    model, name = load_model(model_name, checkpoint, trust_model_file=trust_model_file)
     with flush_denormals(device == "cpu"):
         cleanup, metrics, plain = fit_cleanup(model, val, device)
     ckpt = load_checkpoint(checkpoint)
@@ -125,10 +127,12 @@ def calibrate_checkpoint(checkpoint: Path, val: Path, out: Path, device: str = "
     return {"model": name, "cleanup": dataclasses.asdict(cleanup), "val": metrics, "val_plain": plain}
 
 
-def choose_views(checkpoint: Path, val: Path, out: Path, device: str = "cpu") -> dict[str, Any]:
-    """Pick the test-time views of ``checkpoint``'s model on ``val`` and write ``out`` (same weights + ``"tta"``)."""
+def choose_views(checkpoint: Path, val: Path, out: Path, device: str = "cpu", model_name: str | None = None,
+                 trust_model_file: bool = False) -> dict[str, Any]:
+    """Pick the test-time views of ``checkpoint``'s model on ``val`` and write ``out`` (same weights + ``"tta"``);
+    ``model_name`` / ``trust_model_file`` as in ``checkpoint.load_model``."""
 
-    model, name = load_model(None, checkpoint)
+    model, name = load_model(model_name, checkpoint, trust_model_file=trust_model_file)
     with flush_denormals(device == "cpu"):
         views, table = fit_views(model, val, device)
     ckpt = load_checkpoint(checkpoint)

@@ -36,6 +36,8 @@ class PredictRequest:
     threads: int | None = None
     tta: str | None = None
     """Test-time views (``tta.VIEW_SETS``); None: the checkpoint's, else none."""
+    trust_model_file: bool = False
+    """Run the ``FILE.py:Class`` a checkpoint names when ``model`` is None (``checkpoint.load_model``)."""
 
 
 def predict_masks(model, a, b):
@@ -82,13 +84,32 @@ def write_predictions(model, data: Path, out: Path, device: str = "cpu", batch_s
     return {"tuples": len(ds), "seconds": dt, "ms_per_pair": 1000 * dt / len(ds) / (2 if swap else 1)}
 
 
+def check_predict_options(batch_size: int, threads: int | None, device: str) -> None:
+    """Refuse a batch size or thread count below 1 and a device torch cannot name (ConfigError, one line)."""
+    import torch
+
+    if batch_size < 1:
+        raise ConfigError(f"--batch-size must be at least 1, got {batch_size}")
+    if threads is not None and threads < 1:
+        raise ConfigError(f"--threads must be at least 1, got {threads}")
+    try:
+        kind = torch.device(device).type
+    except (RuntimeError, ValueError):
+        raise ConfigError(f"--device {device[:40]!r} is not a torch device; use cpu or cuda") from None
+    if kind not in ("cpu", "cuda"):
+        raise ConfigError(f"--device {device[:40]!r}: scod-bench runs on cpu or cuda")
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"--device {device}: torch sees no CUDA device here; use --device cpu")
+
+
 def predict(req: PredictRequest, progress: bool = True) -> dict[str, Any]:
     import torch
 
 
+    check_predict_options(req.batch_size, req.threads, req.device)
     if req.threads:
         torch.set_num_threads(req.threads)
-    model, name = load_model(req.model, req.checkpoint)
+    model, name = load_model(req.model, req.checkpoint, trust_model_file=req.trust_model_file)
     if req.tta is not None:
         model.tta = TestTimeViews.parse(req.tta)
     views = views_of(model)

@@ -26,6 +26,7 @@ from torch import nn
 
 from . import register_model
 from .base import MaskModel, bce_at_scale
+from .refine import MaskRefiner
 
 
 def _norm(kind: str, c: int, groups: int = 8) -> nn.Module:
@@ -303,9 +304,11 @@ def convex_upsample(x: torch.Tensor, weights: torch.Tensor, factor: int = 8) -> 
 @register_model("raft")
 @register_model("raft-small", preset={"small": True})
 @register_model("raft-small-diff", preset={"small": True, "diff_context": True})
+@register_model("raft-small-diff-refine", preset={"small": True, "diff_context": True, "refine_width": 24})
 class RAFTMask(MaskModel):
     """RAFT-mask: obs B x 3 x H x W in [0, 1] (H, W divisible by 8, >= 128 for 4 levels) -> list of
-    ``iters`` full-resolution B x 2 x H x W logit maps (the last is the prediction)."""
+    ``iters`` full-resolution B x 2 x H x W logit maps (the last is the prediction), one more with
+    ``refine_width`` (the last map refined at full resolution, ``refine.MaskRefiner``)."""
 
     @dataclass
     class Config:
@@ -321,6 +324,10 @@ class RAFTMask(MaskModel):
         diff_context: bool = False
         """A variant, not the paper's: the context encoder reads (obs1, obs2, |obs1 - obs2|) instead of obs1
         alone, giving the GRU the change cue diff-unet sees directly."""
+        refine_width: int = 0
+        """A variant, not the paper's: channels of a full-resolution refinement of the last iteration's logits
+        (``refine.MaskRefiner``: upsampled probabilities + obs1, obs2, |obs1 - obs2| at 128², a 17-px receptive
+        field), for objects under two cells of the 1/8 grid; 0: none."""
 
     def __init__(self, cfg: "RAFTMask.Config"):
         super().__init__(cfg)
@@ -332,6 +339,7 @@ class RAFTMask(MaskModel):
                             in_channels=9 if cfg.diff_context else 3)
         self.corr = FixedCorrelation(cfg.corr_levels, radius)
         self.update = UpdateBlock(cfg.corr_levels * (2 * radius + 1) ** 2, self.hidden, self.context, small)
+        self.refine = MaskRefiner(cfg.refine_width) if cfg.refine_width else None
 
     def forward(self, obs1: torch.Tensor, obs2: torch.Tensor) -> list[torch.Tensor]:
         h, w = obs1.shape[-2:]
@@ -354,6 +362,8 @@ class RAFTMask(MaskModel):
             mask = mask + delta
             outputs.append(F.interpolate(mask, size=(h, w), mode="bilinear", align_corners=True) if up is None
                            else convex_upsample(mask, up))
+        if self.refine is not None:
+            outputs.append(self.refine(outputs[-1].contiguous(), obs1, obs2))
         return outputs
 
     def loss(self, outputs: list[torch.Tensor], masks: torch.Tensor) -> torch.Tensor:

@@ -11,8 +11,12 @@ The model is loaded by path (``--model DIR/my_net.py:MyNet``), so nothing needs 
 
 from __future__ import annotations
 
+import builtins
 import json
+import keyword
 import re
+import shlex
+import sys
 from pathlib import Path
 
 from scod_bench.core.atomic import write_atomic
@@ -69,9 +73,9 @@ The scod-bench documentation walks the same path step by step ("Compare your arc
 TESTS="{tests}"
 for s in train-mix val $TESTS; do scod-bench generate --split $s --size mini --out DATA/$s --workers 2 && scod-bench verify DATA/$s; done
 # train; runs/{name}/model.pt is the best validation pass (Ctrl-C names the command that resumes it)
-scod-bench train --model {dir}/{file}:{cls} --config {dir}/{config} --data DATA/train-mix --val DATA/val --out runs/{name}
+scod-bench train --model {spec} --config {config_path} --data DATA/train-mix --val DATA/val --out runs/{name}
 # predict the five test splits, also on swapped inputs (order-swap consistency): predictions/{name}/<split>.jsonl
-scod-bench predict --checkpoint runs/{name}/model.pt --swap --data $(for s in $TESTS; do echo DATA/$s; done) --out predictions/{name}
+scod-bench predict --model {spec} --checkpoint runs/{name}/model.pt --swap --data $(for s in $TESTS; do echo DATA/$s; done) --out predictions/{name}
 # score all five in one table, and add them to a leaderboard (leaderboard.json with its scores/ folder)
 scod-bench evaluate-all predictions/{name}/*.jsonl --data DATA --leaderboard leaderboard/leaderboard.json --name "{title}" --training-data train-mix
 # compare it with the training-free floor on the same tuples (paired bootstrap, McNemar, Holm): aligned
@@ -84,12 +88,21 @@ for s in $TESTS; do scod-bench compare predictions/{name}/$s.jsonl predictions/a
 '''
 
 
+NAME_MAX = 40
+"""Longest model name ``new-model`` accepts (it becomes a file name, a class name and a leaderboard name)."""
+
+
 def _names(name: str) -> tuple[str, str]:
     """(module file stem, class name) for a model name such as ``my-net``."""
-    if not re.fullmatch(r"[a-z][a-z0-9]*(?:[-_][a-z0-9]+)*", name):
-        raise ConfigError(f"model name {name!r}: use lower-case letters, digits and '-' (e.g. my-net)")
+    if len(name) > NAME_MAX or not re.fullmatch(r"[a-z][a-z0-9]*(?:[-_][a-z0-9]+)*", name):
+        raise ConfigError(f"model name {name[:60]!r}: use at most {NAME_MAX} lower-case letters, digits and '-' "
+                          "(e.g. my-net)")
     stem = name.replace("-", "_")
-    return stem, "".join(p.capitalize() for p in re.split(r"[-_]", name))
+    cls = "".join(p.capitalize() for p in re.split(r"[-_]", name))
+    if keyword.iskeyword(stem) or keyword.iskeyword(cls) or cls in dir(builtins) or stem in sys.stdlib_module_names:
+        raise ConfigError(f"model name {name!r} would make the Python name {cls!r} or module {stem!r}, which Python "
+                          "already uses; choose another (e.g. my-net)")
+    return stem, cls
 
 
 def write_template(name: str, out: str | Path, steps: int = 1500) -> list[Path]:
@@ -104,6 +117,7 @@ def write_template(name: str, out: str | Path, steps: int = 1500) -> list[Path]:
     config = {"_doc": f"CPU training run for {name}", "model": {"width": 16},
               "train": {"steps": steps, "batch_size": 8, "checkpoint_every": 100, "val_every": 500, "log_every": 25}}
     texts = [_MODEL.format(title=title, name=name, cls=cls), json.dumps(config, indent=2) + "\n",
-             _README.format(title=title, name=name, cls=cls, dir=out.as_posix(), file=f"{stem}.py",
-                            config=f"{stem}.json", tests=" ".join(TEST_SPLITS))]
+             _README.format(title=title, name=name, cls=cls, file=f"{stem}.py", config=f"{stem}.json",
+                            spec=shlex.quote(f"{out.as_posix()}/{stem}.py:{cls}"),
+                            config_path=shlex.quote(f"{out.as_posix()}/{stem}.json"), tests=" ".join(TEST_SPLITS))]
     return [write_atomic(p, text) for p, text in zip(files, texts)]

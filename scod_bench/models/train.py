@@ -43,12 +43,14 @@ from typing import Any
 import numpy as np
 
 from scod_bench.core.errors import ConfigError, ScodError
+from scod_bench.core.input_files import file_problem
 from scod_bench.core.versions import software_versions
 from scod_bench.data.manifest import read_manifest
+from scod_bench.data.split_format import MANIFEST
 from scod_bench.models import make_config, resolve
 
 from . import file_model_parts, is_file_model
-from .checkpoint import CHECKPOINT_FORMAT, load_checkpoint, model_checkpoint, save_atomic
+from .checkpoint import CHECKPOINT_FORMAT, load_checkpoint, model_checkpoint, save_atomic, untrusted_model_file
 from .device import autocast_for, cpu_has_native_bf16, flush_denormals
 from .predict import write_predictions
 from .schedules import Restarts
@@ -146,10 +148,13 @@ class TrainRequest:
 
 
 def _read_config_doc(path: Path) -> dict[str, Any]:
+    problem = file_problem(path)
+    if problem:
+        raise ConfigError(f"--config {path} {problem}; give a JSON file")
     try:
         doc = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"--config {path}: cannot read JSON ({exc})") from None
+    except (OSError, ValueError, RecursionError) as exc:
+        raise ConfigError(f"--config {path}: cannot read JSON ({type(exc).__name__}: {str(exc)[:80]})") from None
     if not isinstance(doc, dict):
         raise ConfigError(f"--config {path}: expected a JSON object with 'model' and 'train' sections")
     extra = set(doc) - {"model", "train", "model_name", "_doc"}
@@ -164,13 +169,21 @@ def read_config_file(path: Path | None) -> tuple[dict[str, Any], dict[str, Any]]
     if path is None:
         return {}, {}
     doc = _read_config_doc(path)
+    for key in ("model", "train"):
+        if not isinstance(doc.get(key, {}), dict):
+            raise ConfigError(f"--config {path}: '{key}' must be an object of field: value, got "
+                              f"{json.dumps(doc[key])[:60]}")
     return dict(doc.get("model", {})), dict(doc.get("train", {}))
 
 
-def config_model(path: Path | None, model: str | None) -> str:
+def config_model(path: Path | None, model: str | None, trust_model_file: bool = False) -> str:
     """The model a run trains: ``--model`` or the config's ``model_name``; they must agree. A ``model_name``
-    of the form ``FILE.py:Class`` is read relative to the config file's folder."""
+    of the form ``FILE.py:Class`` is read relative to the config file's folder, and is trained only when
+    ``--model`` names the same file or ``trust_model_file`` is true (a shared recipe is data, not code)."""
     named = _read_config_doc(path).get("model_name") if path is not None else None
+    if named is not None and not isinstance(named, str):
+        raise ConfigError(f"--config {path}: model_name must be a string (a registered model or FILE.py:Class), "
+                          f"got {named!r}")
     if isinstance(named, str) and is_file_model(named) and not file_model_parts(named)[0].is_absolute():
         named = str(Path(path).parent / named)
     if model is None and named is None:
@@ -179,6 +192,8 @@ def config_model(path: Path | None, model: str | None) -> str:
         hint = (f"for your model, set the config's model_name to {model!r} (or delete it) and its 'model' section "
                 "to your Config's fields" if is_file_model(model) else "drop --model or pick the config of that model")
         raise ConfigError(f"--model {model} but --config {path} is a recipe for {named}; {hint}")
+    if model is None and is_file_model(str(named)) and not trust_model_file:
+        raise untrusted_model_file(f"--config {path}", str(named), verb="train it")
     return model if model is not None else str(named)
 
 
@@ -190,12 +205,44 @@ def same_model(a: str, b: str) -> bool:
     return a == b
 
 
+_LOWER = {"steps": 1, "batch_size": 1, "checkpoint_every": 1, "val_every": 0, "log_every": 1, "seed": 0,
+          "max_train_tuples": 1, "threads": 1, "val_batch_size": 1, "presence_topk": 1, "cycle_steps": 0,
+          "cycle_mult": 1, "weight_decay": 0.0, "plateau_gain": 0.0, "dice_weight": 0.0, "presence_weight": 0.0,
+          "photometric": 0.0, "zoom_out": 0.0, "zoom_prob": 0.0, "lr": 0.0}
+"""Smallest value of each numeric TrainConfig field (inclusive; lr 0 keeps the weights); eps and grad_clip must
+be above 0."""
+_POSITIVE = ("eps", "grad_clip")
+_UPPER = {"photometric": 1.0, "zoom_out": 1.5, "zoom_prob": 1.0, "steps": 10**9, "batch_size": 1 << 16,
+          "val_batch_size": 1 << 16, "threads": 1024}
+
+
+def _check_field(name: str, kind: str, value: Any) -> None:
+    """One TrainConfig value against its annotation (``int``, ``float``, ``bool``, ``str``, ``... | None``) and
+    its range; ConfigError naming the field otherwise."""
+    if value is None and kind.endswith("| None"):
+        return
+    base = kind.split("|")[0].strip()
+    ok = {"int": isinstance(value, int) and not isinstance(value, bool),
+          "float": isinstance(value, (int, float)) and not isinstance(value, bool)
+          and math.isfinite(value),
+          "bool": isinstance(value, bool), "str": isinstance(value, str)}[base]
+    if not ok:
+        want = {"int": "an integer", "float": "a finite number", "bool": "true or false", "str": "a string"}[base]
+        raise ConfigError(f"train config: {name} must be {want}, got {json.dumps(value)[:60]}")
+    low, high = _LOWER.get(name), _UPPER.get(name)
+    if (name in _POSITIVE and value <= 0) or (low is not None and value < low) or (high is not None and value > high):
+        rng = ("> 0" if name in _POSITIVE else f">= {low}") + (f" and <= {high}" if high is not None else "")
+        raise ConfigError(f"train config: {name} must be {rng}, got {value}")
+
+
 def make_train_config(model_cls: type, overrides: dict[str, Any]) -> TrainConfig:
     values = {**getattr(model_cls, "recipe", lambda: {})(), **overrides}
     known = {f.name for f in dataclasses.fields(TrainConfig)}
     unknown = set(values) - known
     if unknown:
         raise ConfigError(f"TrainConfig has no field(s) {sorted(unknown)}; fields: {sorted(known)}")
+    for f in dataclasses.fields(TrainConfig):
+        _check_field(f.name, str(f.type), values.get(f.name, f.default))
     cfg = TrainConfig(**values)
     if cfg.optimizer not in ("adam", "adamw"):
         raise ConfigError(f"optimizer must be adam or adamw, got {cfg.optimizer!r}")
@@ -321,14 +368,27 @@ def step_precision(device: str, tcfg: TrainConfig) -> str:
     return "bfloat16-autocast" if tcfg.cpu_bf16 and cpu_has_native_bf16() else "float32"
 
 
-def _load_init(req: TrainRequest, model) -> None:
-    """Copy the weights of ``req.init`` into ``model``; refuse another model or config."""
+def _load_init(req: TrainRequest, model) -> dict[str, Any]:
+    """Copy the weights of ``req.init`` into ``model``: the same model and config, or a variant of the same
+    class whose every checkpoint tensor has a same-named, same-shaped place in ``model`` (its shared weights;
+    the parts the checkpoint lacks keep the seed's initialisation). Returns what run.json records of it."""
     ckpt = load_checkpoint(req.init)
-    if not same_model(ckpt["model"], req.model) or ckpt["model_config"] != dataclasses.asdict(model.cfg):
+    same = same_model(ckpt["model"], req.model) and ckpt["model_config"] == dataclasses.asdict(model.cfg)
+    state = ckpt.get("state_dict")
+    own = model.state_dict()
+    fits = isinstance(state, dict) and all(k in own and getattr(v, "shape", None) == own[k].shape
+                                           for k, v in state.items())
+    shared = not same and fits and not is_file_model(req.model) and resolve(ckpt["model"])[0] is type(model)
+    if not (same or shared):
         raise ConfigError(f"--init {req.init} holds {ckpt['model']} with config {ckpt['model_config']}; this run "
                           f"builds {req.model} with {dataclasses.asdict(model.cfg)} (use the same --model and "
-                          "model config)")
-    model.load_state_dict(ckpt["state_dict"])
+                          "model config, or a variant of the same model whose weights include all of the "
+                          "checkpoint's)")
+    model.load_state_dict(state, strict=not shared)
+    if not shared:
+        return {}
+    fresh = sorted({k.split(".")[0] for k in own if k not in state})
+    return {"shared_from": ckpt["model"], "fresh": fresh}
 
 
 def split_identity(split_dir: Path) -> dict[str, Any]:
@@ -394,12 +454,59 @@ def _log(out: Path, rec: dict[str, Any]) -> None:
         f.write(json.dumps(rec) + "\n")
 
 
+def _check_out(out: Path, req: TrainRequest) -> None:
+    """A run folder is never a file, a split directory or a folder inside one, nor one of the splits it reads."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file; give a run directory")
+    for folder in (out, *out.parents):
+        if (folder / MANIFEST).is_file():
+            raise ConfigError(f"--out {out} is inside the split directory {folder}; give a run directory elsewhere")
+    for split in (req.data, req.val):
+        if split is not None and out.resolve() == Path(split).resolve():
+            raise ConfigError(f"--out {out} is the split {split}; give a run directory elsewhere")
+
+
+def _read_state(path: Path, device: str) -> dict[str, Any]:
+    """A training state file (``checkpoints/step-N.pt``); ScodError naming it when it cannot be one."""
+    import torch
+
+    try:
+        state = torch.load(path, map_location=device, weights_only=True)
+    except Exception as exc:  # truncated, empty, foreign or pickled-code files
+        raise ScodError(f"{path} cannot be loaded as a training state ({type(exc).__name__}); delete it to resume "
+                        "from the one before, or choose another --out") from None
+    if not isinstance(state, dict) or not isinstance(state.get("step"), int):
+        raise ScodError(f"{path} is not a training state (no integer 'step'); delete it to resume from the one "
+                        "before, or choose another --out")
+    return state
+
+
+def _log_lines(out: Path) -> list[tuple[str, dict[str, Any]]]:
+    """(line, record) of each line of RUN_DIR/metrics.jsonl; ScodError naming the line if one is not a record."""
+    path = out / "metrics.jsonl"
+    if not path.exists():
+        return []
+    lines = []
+    for i, ln in enumerate(path.read_text(errors="replace").splitlines(), start=1):
+        if not ln.strip():
+            continue
+        try:
+            rec = json.loads(ln)
+        except (ValueError, RecursionError):
+            rec = None
+        if not (isinstance(rec, dict) and isinstance(rec.get("step"), int) and not isinstance(rec["step"], bool)):
+            raise ScodError(f"{path} line {i} is not a metrics record with an integer step; fix or remove the line, "
+                            "or choose another --out")
+        lines.append((ln, rec))
+    return lines
+
+
 def _trim_log(out: Path, step: int) -> None:
     """Drop log lines past the checkpoint being resumed from (they will be written again)."""
     path = out / "metrics.jsonl"
     if not path.exists():
         return
-    keep = [ln for ln in path.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= step]
+    keep = [ln for ln, rec in _log_lines(out) if rec["step"] <= step]
     tmp = path.with_name(".metrics.jsonl.tmp")
     tmp.write_text("".join(ln + "\n" for ln in keep))
     os.replace(tmp, path)
@@ -413,47 +520,63 @@ def train(req: TrainRequest, progress: bool = True) -> dict[str, Any]:
     tcfg = make_train_config(cls, req.train_overrides)
     torch.manual_seed(tcfg.seed)  # the initial weights depend on the seed only
     model = cls(make_config(cls, preset, req.model_overrides)).to(req.device)
-    if req.init is not None:
-        _load_init(req, model)
+    init_note = _load_init(req, model) if req.init is not None else {}
     if tcfg.threads:
         torch.set_num_threads(tcfg.threads)
     with flush_denormals(req.device == "cpu"):
-        return _train(req, cls, preset, tcfg, model, progress)
+        return _train(req, cls, preset, tcfg, model, progress, init_note)
 
 
-def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: bool) -> dict[str, Any]:
+def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: bool,
+           init_note: dict[str, Any]) -> dict[str, Any]:
     import torch
     from tqdm import tqdm
 
     from scod_bench.data.torch_dataset import SCODDataset
 
     out = Path(req.out)
+    _check_out(out, req)
     record, software = _run_record(req, model, tcfg)
+    if init_note:
+        record["init"].update(init_note)
     existing = _checkpoints(out)
-    if (out / "run.json").exists() and not req.resume:
+    started = bool(existing) or (out / "model.pt").exists()
+    if (out / "run.json").exists() and not req.resume and started:
         raise ScodError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
     if req.resume and (out / "run.json").exists():
         _check_resumable(out, record)
     precision = step_precision(req.device, tcfg)
+    if not model.trainable and req.val is None:
+        raise ConfigError(f"{req.model} has no trainable parameters; it is fitted on --val, which is missing")
+    opt, sched = make_optimizer(model, tcfg) if model.trainable else (None, None)
+    start, state = 0, {}
+    if req.resume and existing and model.trainable:
+        state = _read_state(existing[-1], req.device)
+        try:
+            model.load_state_dict(state["state_dict"])
+            opt.load_state_dict(state["optimizer"])
+            sched.load_state_dict(state["scheduler"])
+            start = int(state["step"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            raise ScodError(f"{existing[-1]} is not a training state of this run ({type(exc).__name__}); delete it "
+                            "to resume from the one before, or choose another --out") from None
+    history = _val_history(out, start)  # checks metrics.jsonl before anything is written
+    batches = None
+    if model.trainable:
+        batches = _Batches(SCODDataset(req.data), tcfg.batch_size, tcfg.seed, tcfg.max_train_tuples)
+        if tcfg.batch_size > batches.n:
+            raise ConfigError(f"batch_size {tcfg.batch_size:,} is larger than the {batches.n:,} training tuples of "
+                              f"{req.data}; use a smaller batch")
+    # every input checked: only now is the run folder written
     out.mkdir(parents=True, exist_ok=True)
     _write_run_json(out, dict(record, software=software, precision=precision))
-
     if not model.trainable:
         return _fit_untrainable(req, model, out)
-
-    opt, sched = make_optimizer(model, tcfg)
-    start, state = 0, {}
-    if req.resume and existing:
-        state = torch.load(existing[-1], map_location=req.device, weights_only=True)
-        model.load_state_dict(state["state_dict"])
-        opt.load_state_dict(state["optimizer"])
-        sched.load_state_dict(state["scheduler"])
-        start = int(state["step"])
+    if start:
         _trim_log(out, start)
     best = _Best.resume(out, start, state, req.model, model)
     ends = cycle_ends(tcfg)
-    plateau = _Plateau(tcfg, ends, _val_history(out, start))
-    batches = _Batches(SCODDataset(req.data), tcfg.batch_size, tcfg.seed, tcfg.max_train_tuples)
+    plateau = _Plateau(tcfg, ends, history)
     augment = tcfg.augment()
     model.train()
     bar = tqdm(total=tcfg.steps, initial=start, unit="step", desc=f"train {req.model}", disable=not progress,
@@ -473,6 +596,10 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
         batch = augment(*batches(step), seed=tcfg.seed, step=step)
         obs1, obs2, masks = (x.to(req.device) for x in batch)
         last_loss = _step(model, opt, sched, tcfg, req.device, precision, obs1, obs2, masks)
+        if not math.isfinite(last_loss):
+            raise ScodError(f"the training loss is {last_loss} at step {step + 1:,}; the run stopped (its last "
+                            f"checkpoint is kept in {out / 'checkpoints'}): lower lr or set grad_clip, and start "
+                            "again in another --out")
         seen += tcfg.batch_size
         loss_sum, loss_n = loss_sum + last_loss, loss_n + 1
         bar.update(1)
@@ -522,11 +649,8 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
 
 def _val_history(out: Path, up_to: int) -> dict[int, dict[str, Any]]:
     """{step: val metrics} of the run's validation passes up to ``up_to`` (from metrics.jsonl)."""
-    path = out / "metrics.jsonl"
-    if not path.exists():
-        return {}
-    passes = (json.loads(ln) for ln in path.read_text().splitlines() if ln.strip())
-    return {int(p["step"]): p["val"] for p in passes if isinstance(p.get("val"), dict) and int(p["step"]) <= up_to}
+    return {rec["step"]: rec["val"] for _, rec in _log_lines(out) if isinstance(rec.get("val"), dict)
+            and rec["step"] <= up_to}
 
 
 class _Plateau:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +45,35 @@ class RunCurves:
         return self.batch_size * max([s for s, _ in self.loss] + [s for s, _ in self.val] + [0])
 
 
+def _count(value, where: str) -> int:
+    """A step or batch count: a JSON integer >= 0 (not a bool, a float or a string); ScodError naming ``where``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ScodError(f"{where} is {json.dumps(value)[:40]}, not a whole number of steps; fix the run record")
+    return value
+
+
+def _number(value, where: str) -> float:
+    """A finite JSON number; ScodError naming ``where``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ScodError(f"{where} is {json.dumps(value)[:40]}, not a finite number; fix the run record")
+    return float(value)
+
+
+def _record_line(rec, where: str, loss: list, val: list) -> None:
+    """Add one metrics.jsonl record to ``loss`` or ``val``; ScodError naming the line if it is not one."""
+    if not isinstance(rec, dict):
+        raise ScodError(f"{where} is not a metrics record (a JSON object with a step)")
+    step = _count(rec.get("step"), f"{where}: step")
+    if rec.get("loss") is not None:
+        loss.append((step, _number(rec["loss"], f"{where}: loss")))
+    elif isinstance(rec.get("val"), dict):
+        metrics = {k: (None if v is None else _number(v, f"{where}: val.{k}")) for k, v in rec["val"].items()
+                   if k in METRICS and not isinstance(v, (dict, list, str))}
+        if "score" in rec:
+            metrics["score"] = _number(rec["score"], f"{where}: score")
+        val.append((step, metrics))
+
+
 def read_run(run_dir: Path, name: str | None = None) -> RunCurves:
     """The curves of a run directory; ScodError names what is missing or unreadable."""
     run_dir = Path(run_dir)
@@ -53,28 +83,35 @@ def read_run(run_dir: Path, name: str | None = None) -> RunCurves:
     except FileNotFoundError as exc:
         raise ScodError(f"{run_dir} is not a training run directory (no {Path(exc.filename).name}); pass the "
                         "--out of a scod-bench train run") from None
-    except (OSError, ValueError) as exc:
-        raise ScodError(f"{run_dir}: cannot read the run record ({exc})") from None
+    except (OSError, ValueError, RecursionError) as exc:
+        raise ScodError(f"{run_dir}: cannot read the run record ({type(exc).__name__})") from None
+    if not isinstance(record, dict):
+        raise ScodError(f"{run_dir}/run.json is not a run record (a JSON object)")
     loss, val = [], []
     for n, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
             rec = json.loads(line)
-            if "loss" in rec and rec["loss"] is not None:
-                loss.append((int(rec["step"]), float(rec["loss"])))
-            elif isinstance(rec.get("val"), dict):
-                val.append((int(rec["step"]), dict(rec["val"], **({"score": rec["score"]} if "score" in rec else {}))))
-        except (ValueError, KeyError, TypeError):
-            raise ScodError(f"{run_dir}/metrics.jsonl line {n} is not a metrics record") from None
-    try:
-        batch = int(record["train"]["batch_size"])
-    except (KeyError, TypeError, ValueError):
-        raise ScodError(f"{run_dir}/run.json has no train.batch_size") from None
-    selected = record.get("selected", {}).get("step") if isinstance(record.get("selected"), dict) else None
+        except (ValueError, RecursionError):
+            raise ScodError(f"{run_dir}/metrics.jsonl line {n} is not a metrics record (not JSON)") from None
+        _record_line(rec, f"{run_dir}/metrics.jsonl line {n}", loss, val)
+    train = record.get("train")
+    batch = train.get("batch_size") if isinstance(train, dict) else None
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+        raise ScodError(f"{run_dir}/run.json has no train.batch_size (a whole number >= 1)")
+    chosen = record.get("selected")
+    selected = chosen.get("step") if isinstance(chosen, dict) else None
+    if selected is not None:
+        selected = _count(selected, f"{run_dir}/run.json: selected.step")
     val_path = record.get("val")
     return RunCurves(name or run_dir.name, batch, loss, val, selected,
                      "/".join(Path(val_path).parts[-2:]) if isinstance(val_path, str) else None)
+
+
+def _plain(text: str) -> str:
+    """A label as matplotlib shows it literally: ``$`` would open mathtext."""
+    return text.replace("$", r"\$")
 
 
 def _smooth(values: list[float], window: int) -> list[float]:
@@ -109,10 +146,10 @@ def draw(runs: list[RunCurves], out: Path, metric: str = "movable_iou", smooth: 
             color = f"C{i % 10}"
             if run.loss:
                 x = [run.batch_size * s / 1000 for s, _ in run.loss]
-                ax_loss.plot(x, _smooth([v for _, v in run.loss], smooth), color=color, lw=1.2, label=run.name)
+                ax_loss.plot(x, _smooth([v for _, v in run.loss], smooth), color=color, lw=1.2, label=_plain(run.name))
             points = [(s, v[metric]) for s, v in run.val if v.get(metric) is not None]
             if points:
-                label = run.name + (f" (val: {run.val_split})" if run.val_split else "")
+                label = _plain(run.name + (f" (val: {run.val_split})" if run.val_split else ""))
                 ax_val.plot([run.batch_size * s / 1000 for s, _ in points], [v for _, v in points], "o-",
                             color=color, ms=3, lw=1.2, label=label)
                 chosen = [(s, v) for s, v in points if s == run.selected]
@@ -127,7 +164,7 @@ def draw(runs: list[RunCurves], out: Path, metric: str = "movable_iou", smooth: 
             ax.grid(alpha=0.3)
         ax_val.legend(fontsize=7, loc="lower right")
         if title:
-            fig.suptitle(title)
+            fig.suptitle(_plain(title))
         fig.tight_layout()
         buf = io.BytesIO()
         fig.savefig(buf, format=fmt, dpi=110, metadata={"Date": None} if fmt == "svg" else {"Software": None})

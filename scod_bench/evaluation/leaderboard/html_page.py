@@ -14,8 +14,8 @@ from ..evaluate import HEADLINE
 from .store import link_target, METRIC_TITLES, PAPER, REPORTED_NOTE
 from .tables import (
     _check, _mark_text, _methods, _params, _reference_rows, _releases, _row_order, _size_label, _sort_key,
-    _tables, _training_text, _value, entry_roles, format_metric, MAIN_SPLITS, main_table, significance_marks,
-    size_breakdown, SIZE_NOTE, SPLIT_ORDER,
+    _tables, _training_text, _value, entry_roles, format_metric, inert_html, MAIN_SPLITS, main_table,
+    significance_marks, size_breakdown, SIZE_NOTE, SPLIT_ORDER,
 )
 
 
@@ -67,7 +67,7 @@ def _chart_svg(bars: list[tuple[str, str, dict[str, Any]]], refs: list[tuple[str
                split: str = "") -> str:
     """Inline SVG: movable IoU with its 95 % CI per bar (``(method name, label, metric)``, best first) and each
     reference ``(label, value)`` as a dashed, labelled line; the label area fits the longest label."""
-    esc = html.escape
+    esc = inert_html
     bars = sorted((b for b in bars if b[2].get("value") is not None), key=lambda b: -b[2]["value"])
     if not bars:
         return ""
@@ -114,7 +114,7 @@ def _refs_of(entries: list[dict[str, Any]]) -> list[tuple[str, float]]:
 
 def _html_details(info: dict[str, Any], entries: list[dict[str, Any]]) -> str:
     """A method's ``<details>``: full name, description, track, training data, entries with CIs, notes."""
-    esc = html.escape
+    esc = inert_html
     latest = max(entries, key=lambda e: e["date"]) if entries else info["latest"]
     m = latest["method"]
     facts = [f"track: {esc(latest['track'])}", f"training data: {esc(_training_text(latest))}",
@@ -164,7 +164,7 @@ def render_html(doc: dict[str, Any], path: Path | None = None, main_size: str = 
     section, each with a chart and a table (click a metric header to sort); with ``path`` (the leaderboard
     file, its ``scores/`` beside it), significance marks link to their comparison."""
     _check(sort, "main")
-    esc = html.escape
+    esc = inert_html
     marks = significance_marks(doc, path)
     roles = entry_roles(doc, main_size)
     methods = _methods(doc, main_size)

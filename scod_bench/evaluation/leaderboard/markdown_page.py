@@ -10,7 +10,7 @@ from ..evaluate import HEADLINE
 from .store import link_target, METRIC_TITLES, PAPER, REPORTED_NOTE
 from .tables import (
     ABLATIONS_PAGE, _check, _mark_text, _md_text, _methods, _params, _reference_rows, _releases, _row_order, _size_label,
-    _sort_key, _tables, _training_text, _value, entry_roles, format_metric, INTRO, MAIN_SPLITS, main_table,
+    _sort_key, _tables, _training_text, _value, entry_roles, format_metric, INTRO, MAIN_SPLITS, main_table, md_code,
     significance_marks, size_breakdown, SIZE_NOTE, SPLIT_ORDER,
 )
 
@@ -138,7 +138,7 @@ def _md_ablations(doc: dict[str, Any], sort: str, path: Path | None, main_size: 
             mark = marks.get(id(e))
             if mark and mark["significant"]:
                 notes.append(f"- ▲ {_md_text(e['method']['short_name'])}: {_md_text(_mark_text(mark))}; "
-                             f"`{mark['command']}`")
+                             f"{md_code(mark['command'])}")
                 name += " ▲"
             row = [name, roles[id(e)], e["track"], e["release"] or "–",
                    *(format_metric(e["metrics"].get(m), m != "movable_iou") for m in HEADLINE),

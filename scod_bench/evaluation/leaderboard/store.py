@@ -94,12 +94,31 @@ def validate(doc: Any, name: str = "leaderboard") -> None:
     """Raise ``LeaderboardError`` naming ``name`` and the first schema violation (formats checked too)."""
     import jsonschema
 
+    bad = _non_finite(doc)
+    if bad is not None:
+        raise LeaderboardError(f"{name} holds a non-finite number ({bad[1]}) at {bad[0][:120] or '(top level)'}; "
+                               "every number must be finite")
     cls = jsonschema.Draft202012Validator
     errors = sorted(cls(load_schema(), format_checker=cls.FORMAT_CHECKER).iter_errors(doc), key=lambda e: e.path)
     if errors:
         e = errors[0]
         where = "/".join(str(p) for p in e.absolute_path) or "(top level)"
         raise LeaderboardError(f"{name} does not match its schema at {where[:120]}: {e.message[:200]}")
+
+
+def _non_finite(doc: Any, at: str = "") -> tuple[str, float] | None:
+    """(path, value) of the first NaN or infinity in ``doc`` (JSON accepts them, the schema's bounds do not see
+    them), None if every number is finite."""
+    import math
+
+    if isinstance(doc, float) and not math.isfinite(doc):
+        return at, doc
+    items = doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list) else ()
+    for k, v in items:
+        found = _non_finite(v, f"{at}/{k}" if at else str(k))
+        if found is not None:
+            return found
+    return None
 
 
 def _now() -> str:
@@ -167,6 +186,10 @@ def load(path: str | Path) -> dict[str, Any]:
     if version == 1:
         if not isinstance(doc.get("entries", []), list) or not all(isinstance(e, dict) for e in doc.get("entries", [])):
             raise LeaderboardError(f"leaderboard {p}: schema 1 'entries' must be an array of objects")
+        for i, e in enumerate(doc.get("entries", [])):
+            if not isinstance(e.get("method", {}), dict):
+                raise LeaderboardError(f"leaderboard {p}: schema 1 entries[{i}].method must be an object with a "
+                                       f"name, got {json.dumps(e['method'])[:40]}")
         doc = migrate(doc)
     elif isinstance(version, int) and version > SCHEMA_VERSION:
         raise LeaderboardError(f"leaderboard {p} has schema_version {version}; this scod-bench reads "
@@ -278,56 +301,100 @@ def submit(sub: Submission, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = E
            lock_timeout_s: float = 120.0, scored: tuple[dict[str, Any], TupleScores] | None = None) -> dict[str, Any]:
     """Evaluate and append one entry; returns the entry. Creates the file (with the paper rows) if missing.
     ``scored``: ``evaluate_with_scores(sub.predictions, sub.data, cfg)`` already made (on verified files)."""
-    from filelock import FileLock, Timeout
+    return submit_all([sub], path, cfg, lock_timeout_s, [scored])[0]
 
+
+def _prepared(sub: Submission, cfg: EvalConfig,
+              scored: tuple[dict[str, Any], TupleScores] | None) -> tuple[dict[str, Any], TupleScores]:
+    """(entry without its scores file, per-tuple scores) of one submission, checked before anything is written."""
     if not sub.method.name.strip():
         raise LeaderboardError("--name must not be empty")
-    short = short_name_of(sub.method)
     if sub.training_data is None:
         raise LeaderboardError("state what the method was trained on: --training-data SPLIT[,SPLIT...] (split "
                                "names or free text; 'none' for a method without training)")
     if sub.track is not None and sub.track not in TRACKS:
         raise LeaderboardError(f"--track must be standard or open, got {sub.track!r}")
-    p = Path(path)
-    if p.is_file() and not p.stat().st_mode & stat.S_IWUSR:
-        raise LeaderboardError(f"leaderboard {p} is read-only (mode {stat.S_IMODE(p.stat().st_mode):o}); make it "
-                               "writable (chmod u+w) to submit to it, or pass another --leaderboard")
     report, scores = evaluate_with_scores(sub.predictions, sub.data, cfg) if scored is None else scored
     version = report["dataset"]["version"]
     track = track_of(list(sub.training_data), sub.track, version)
     entry = make_entry(sub, report, track, release_of(sub.data, version))
     validate({"schema_version": SCHEMA_VERSION, "dataset": "-", "version": "-", "entries": [entry]})
+    return entry, scores
+
+
+def _same_result(old: dict[str, Any], entry: dict[str, Any]) -> bool:
+    """Two evaluated entries of the same scored split whose predictions are the same file, or score the same
+    on every metric and CI (the same masks and outcomes, whatever the file's bytes)."""
+    if old.get("dataset", {}).get("manifest_sha256") != entry["dataset"]["manifest_sha256"]:
+        return False
+    return old.get("predictions_sha256") == entry["predictions_sha256"] or old.get("metrics") == entry["metrics"]
+
+
+def _check_against(doc: dict[str, Any], p: Path, entry: dict[str, Any], batch: list[dict[str, Any]]) -> None:
+    """Refuse ``entry`` if it ranks another dataset, repeats a result already there (or earlier in the
+    batch), or takes another method's short name."""
+    ds = entry["dataset"]
+    if (ds["name"], ds["version"]) != (doc["dataset"], doc["version"]):
+        raise LeaderboardError(f"{p} ranks {doc['dataset']} {doc['version']} but --data holds "
+                               f"{ds['name']} {ds['version']}; use a leaderboard for that version")
+    short, name = entry["method"]["short_name"], entry["method"]["name"]
+    for old in doc["entries"] + batch:
+        if _same_result(old, entry):
+            raise LeaderboardError(f"these predictions for {ds['version']}/{ds['split']} are already on {p} "
+                                   f"(method {old['method']['name']!r}, {old['date']}): the same scores on the same "
+                                   "split; nothing was submitted")
+        if old["method"]["short_name"] == short and old["method"]["name"] != name:
+            raise LeaderboardError(f"short name {short!r} is already used by {old['method']['name']!r} on "
+                                   f"{p}; choose another --short-name")
+
+
+def submit_all(subs: list[Submission], path: str | Path = DEFAULT_PATH, cfg: EvalConfig = EvalConfig(),
+               lock_timeout_s: float = 120.0,
+               scored: list[tuple[dict[str, Any], TupleScores] | None] | None = None) -> list[dict[str, Any]]:
+    """Evaluate and append every submission's entry, or none: each is checked (duplicates against the file
+    and against each other included) before the first scores file is written; the file is rewritten once."""
+    from filelock import FileLock, Timeout
+
+    prepared = [_prepared(sub, cfg, s) for sub, s in zip(subs, scored if scored is not None else [None] * len(subs))]
+    p = Path(path)
+    if p.is_file() and not p.stat().st_mode & stat.S_IWUSR:
+        raise LeaderboardError(f"leaderboard {p} is read-only (mode {stat.S_IMODE(p.stat().st_mode):o}); make it "
+                               "writable (chmod u+w) to submit to it, or pass another --leaderboard")
     p.parent.mkdir(parents=True, exist_ok=True)
     try:
         with FileLock(str(p) + ".lock", timeout=lock_timeout_s):
-            doc = load(p) if p.exists() else new_leaderboard(entry["dataset"]["name"], entry["dataset"]["version"])
-            ds = entry["dataset"]
-            if (ds["name"], ds["version"]) != (doc["dataset"], doc["version"]):
-                raise LeaderboardError(f"{p} ranks {doc['dataset']} {doc['version']} but --data holds "
-                                       f"{ds['name']} {ds['version']}; use a leaderboard for that version")
-            for old in doc["entries"]:
-                if (old.get("predictions_sha256") == entry["predictions_sha256"]
-                        and old["dataset"].get("manifest_sha256") == ds["manifest_sha256"]):
-                    raise LeaderboardError(f"these predictions for {ds['version']}/{ds['split']} are already on {p} "
-                                           f"(method {old['method']['name']!r}, {old['date']})")
-                if old["method"]["short_name"] == short and old["method"]["name"] != sub.method.name:
-                    raise LeaderboardError(f"short name {short!r} is already used by {old['method']['name']!r} on "
-                                           f"{p}; choose another --short-name")
-            rel = f"scores/{scores_file_name(entry)}"
-            try:
-                scores.write_parquet(p.parent / rel, dict(entry["dataset"], method=entry["method"]["name"],
-                                                          predictions_sha256=entry["predictions_sha256"]))
-                entry["scores"] = {"path": rel, "sha256": sha256_of(p.parent / rel)}
-                doc["entries"].append(entry)
-                validate(doc)
-                write_atomic(p, json.dumps(doc, indent=1) + "\n", fsync=True)
-            except OSError as exc:  # no orphan scores file beside an unchanged leaderboard
-                (p.parent / rel).unlink(missing_ok=True)
-                raise LeaderboardError(f"cannot write {exc.filename or p} ({exc.strerror}); nothing was "
-                                       "submitted") from None
+            first = prepared[0][0]["dataset"]
+            doc = load(p) if p.exists() else new_leaderboard(first["name"], first["version"])
+            batch: list[dict[str, Any]] = []
+            for entry, _ in prepared:
+                _check_against(doc, p, entry, batch)
+                batch.append(entry)
+            _write_entries(p, doc, prepared)
     except Timeout:
         raise LeaderboardError(f"could not lock {p}.lock within {lock_timeout_s:.0f} s; is another submit stuck?")
-    return entry
+    return [entry for entry, _ in prepared]
+
+
+def _write_entries(p: Path, doc: dict[str, Any], prepared: list[tuple[dict[str, Any], TupleScores]]) -> None:
+    """Write each entry's scores file, then the leaderboard once; on a failure no orphan scores file stays."""
+    written: list[Path] = []
+    try:
+        for entry, scores in prepared:
+            rel = f"scores/{scores_file_name(entry)}"
+            scores.write_parquet(p.parent / rel, dict(entry["dataset"], method=entry["method"]["name"],
+                                                      predictions_sha256=entry["predictions_sha256"]))
+            written.append(p.parent / rel)
+            entry["scores"] = {"path": rel, "sha256": sha256_of(p.parent / rel)}
+        doc["entries"].extend(entry for entry, _ in prepared)
+        validate(doc)
+        write_atomic(p, json.dumps(doc, indent=1) + "\n", fsync=True)
+    except (OSError, LeaderboardError) as exc:
+        for f in written:
+            f.unlink(missing_ok=True)
+        if isinstance(exc, LeaderboardError):
+            raise
+        raise LeaderboardError(f"cannot write {exc.filename or p} ({exc.strerror}); nothing was "
+                               "submitted") from None
 
 
 def backfill_scores(predictions: Path, data: Path, path: str | Path = DEFAULT_PATH, cfg: EvalConfig = EvalConfig(),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import html
 import re
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -79,9 +80,9 @@ def significance_marks(doc: dict[str, Any], path: Path | None, alpha: float = 0.
                     d = e["dataset"]
                     made.append((e, {"vs": best[0]["method"]["name"], "vs_short": best[0]["method"]["short_name"],
                                      "delta": m["delta"], "ci": m["ci"], "p": m["p"],
-                                     "command": f"scod-bench compare --leaderboard {path} --split {d['split']} "
-                                                f"--size {size_label(d)} "
-                                                f"\"{best[0]['method']['name']}\" \"{e['method']['name']}\""}))
+                                     "command": shlex.join(["scod-bench", "compare", "--leaderboard", str(path),
+                                                            "--split", d["split"], "--size", size_label(d),
+                                                            best[0]["method"]["name"], e["method"]["name"]])}))
             v = e["metrics"]["movable_iou"]["value"]
             if v is not None and (best is None or v > best[0]["metrics"]["movable_iou"]["value"]):
                 bests[content] = (e, sc)
@@ -251,10 +252,33 @@ def _value(m: dict[str, Any] | None, pct: bool) -> str:
     return format_metric({"value": m.get("value")} if m else None, pct)
 
 
+BIDI_CONTROLS = re.compile("[\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069]")
+"""Unicode bidirectional controls: they reorder the text around them (a name could read as another)."""
+
+
+def show_controls(s: Any) -> str:
+    """``str(s)`` with each bidirectional control shown as its escape (``\\u202e``), so it cannot reorder the page."""
+    return BIDI_CONTROLS.sub(lambda m: f"\\u{ord(m.group()):04x}", str(s))
+
+
+def inert_html(s: Any, quote: bool = True) -> str:
+    """Text from an entry for an HTML page: bidi controls shown escaped, then HTML-escaped."""
+    return html.escape(show_controls(s), quote=quote)
+
+
+def md_code(s: Any) -> str:
+    """Text from an entry as one inert Markdown code span: bidi controls shown escaped, fenced by more
+    backticks than any run inside it (so no backtick in a name closes the span early)."""
+    text = show_controls(s).replace("\n", " ")
+    fence = "`" * (max((len(r) for r in re.findall(r"`+", text)), default=0) + 1)
+    return f"{fence} {text} {fence}" if len(fence) > 1 else f"`{text}`"
+
+
 def _md_text(s: Any) -> str:
-    """Text from an entry as inert Markdown: HTML escaped, and the characters that open a link or an
-    image (``[``, ``]``) or escape one (``\\``) backslash-escaped, so a name is never a live link."""
-    s = html.escape(str(s), quote=False).replace("\\", "\\\\").replace("[", "\\[").replace("]", "\\]")
+    """Text from an entry as inert Markdown: bidi controls shown escaped, HTML escaped, and the characters that
+    open a link or an image (``[``, ``]``) or escape one (``\\``) backslash-escaped, so a name is never a live
+    link."""
+    s = html.escape(show_controls(s), quote=False).replace("\\", "\\\\").replace("[", "\\[").replace("]", "\\]")
     return s.replace("|", "\\|").replace("\n", " ")
 
 
