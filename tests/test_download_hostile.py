@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_errors import one_line
 from corrupting import flip_middle_byte
 
 from scod_bench.data.download import staging_dir
@@ -95,17 +96,6 @@ def cli(*args, timeout=300):
 def download(mirror, out, release, *extra, timeout=300):
     return cli("download", "--split", "test-id", "--size", "mini", "--out", out, "--source", mirror.url,
                "--release", release, "--quiet", *extra, timeout=timeout)
-
-
-def one_line(r, *needles, decoder_noise=False):
-    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
-    lines = r.stderr.strip().splitlines()
-    if decoder_noise:  # libpng reports a damaged image on stderr itself while verify decodes the forged rows
-        lines = [x for x in lines if not x.startswith("libpng error")]
-    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    for n in needles:
-        assert n in lines[0], lines[0]
-    return lines[0]
 
 
 def shards(out: Path) -> list[str]:

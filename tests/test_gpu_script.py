@@ -16,7 +16,8 @@ def _run(*args, **env):
 
 
 def test_a_short_cpu_run_trains_full_raft_scores_it_and_reports_both_rates(tmp_path, generated_split):
-    r = _run(generated_split, generated_split, tmp_path / "out", DEVICE="cpu", STEPS=1, BATCH=1, CPU_STEPS=1)
+    r = _run(generated_split, generated_split, tmp_path / "out", DEVICE="cpu", STEPS=1, BATCH=1, CPU_STEPS=1,
+             CPU_BATCH=2)
     assert r.returncode == 0, r.stderr[-3000:]
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["device"] == "cpu" and summary["steps"] == 1

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_errors import one_line
 import torch
 
 from scod_bench.evaluation.leaderboard.store import LeaderboardError, Method, Submission, load, submit, submit_all
@@ -21,15 +22,6 @@ REPO = Path(__file__).resolve().parents[1]
 def cli(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "scod_bench.cli", *map(str, args)], capture_output=True, text=True,
                           timeout=600, cwd=cwd)
-
-
-def one_line(r, *needles):
-    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    for n in needles:
-        assert n in lines[0], lines[0]
-    return lines[0]
 
 
 def _config(tmp_path, **train):
@@ -343,3 +335,47 @@ def test_bidi_controls_in_a_name_are_shown_escaped_on_both_pages(tmp_path):
         assert all(r.returncode == 0 for r in pages), [r.stderr for r in pages]
         text = "".join(r.stdout for r in pages)
         assert "\u202e" not in text and "abc\\u202edcba" in text
+
+
+def test_evaluate_all_writes_no_report_and_no_entry_when_a_submission_is_refused(truth_preds, generated_root,
+                                                                                  tmp_path):
+    board = tmp_path / "leaderboard.json"
+    submit(_sub(truth_preds, generated_root / "v1" / "mini" / "test-id", "A"), board)
+    before = board.read_bytes()
+    r = cli("evaluate-all", truth_preds, "--data", generated_root / "v1" / "mini", "--leaderboard", board,
+            "--name", "A again", "--training-data", "train", "--json", tmp_path / "report.json")
+    one_line(r, "already on")
+    assert board.read_bytes() == before and not (tmp_path / "report.json").exists()
+
+
+def test_compare_and_show_name_a_fifo_for_what_it_is(truth_preds, tmp_path, generated_split):
+    fifo = tmp_path / "preds.jsonl"
+    os.mkfifo(fifo)
+    one_line(cli("compare", fifo, truth_preds, "--data", generated_split), "is a FIFO (named pipe)")
+    one_line(cli("show", "--data", generated_split, "--predictions", fifo, "--out", tmp_path / "s.png"),
+             "is a FIFO (named pipe)")
+    assert not (tmp_path / "s.png").exists()
+
+
+def test_a_checkpoint_holding_pickled_code_is_refused_in_one_line_without_suggesting_to_load_it(tmp_path,
+                                                                                               generated_split):
+    import pickle
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, (f"touch {tmp_path / 'MARKER'}",))
+
+    with open(tmp_path / "evil.pt", "wb") as f:
+        pickle.dump({"format": "scod-bench-checkpoint-1", "x": Payload()}, f)
+    line = one_line(cli("predict", "--checkpoint", tmp_path / "evil.pt", "--data", generated_split, "--out",
+                        tmp_path / "p.jsonl", "--quiet"), "is not a plain-weights file")
+    assert "weights_only=False" not in line and not (tmp_path / "MARKER").exists()
+
+
+def test_a_manifest_past_its_cap_is_refused_before_it_is_read(tmp_path, generated_split):
+    split = tmp_path / "split"
+    shutil.copytree(generated_split, split)
+    doc = json.loads((split / "manifest.json").read_text())
+    (split / "manifest.json").write_text(json.dumps(dict(doc, padding="x" * (17 << 20))))
+    for args in (["verify", split], ["show", "--data", split, "--out", tmp_path / "s.png"]):
+        one_line(cli(*args), "more than a manifest's 16,777,216")

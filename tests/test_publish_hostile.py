@@ -8,19 +8,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_errors import one_line
 
 
 def cli(*args):
     return subprocess.run([sys.executable, "-m", "scod_bench.cli", *map(str, args)], capture_output=True, text=True,
                           timeout=300)
-
-
-def one_line(r, *needles):
-    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    for n in needles:
-        assert n in lines[0], lines[0]
 
 
 @pytest.fixture

@@ -7,7 +7,8 @@
 #
 # TRAIN_DIR: a training split (at most 64 MiB of Parquet, e.g. `scod-bench generate --split train --size 2500`);
 # TEST_DIR: a test split to score on; OUT_DIR: created (OUT_DIR/gpu is resumable with RESUME=1).
-# Environment: PY (default .venv/bin/python), DEVICE (cuda), STEPS (2000), BATCH (32), CPU_STEPS (3).
+# Environment: PY (default .venv/bin/python), DEVICE (cuda), STEPS (2000), BATCH (32), CPU_STEPS (3),
+# CPU_BATCH (8; at most the training split's tuples).
 # Writes OUT_DIR/summary.json: samples/s on the GPU and the CPU, steps, batch, test metrics.
 set -euo pipefail
 
@@ -15,7 +16,7 @@ die() { printf 'train_full.sh: error: %s\n' "$*" >&2; exit 2; }
 [ $# -eq 3 ] || die "usage: baselines/gpu/train_full.sh TRAIN_DIR TEST_DIR OUT_DIR"
 TRAIN="$1"; TEST="$2"; OUT="$3"
 PY="${PY:-.venv/bin/python}"; DEVICE="${DEVICE:-cuda}"; STEPS="${STEPS:-2000}"; BATCH="${BATCH:-32}"
-CPU_STEPS="${CPU_STEPS:-3}"; RESUME="${RESUME:-0}"
+CPU_STEPS="${CPU_STEPS:-3}"; CPU_BATCH="${CPU_BATCH:-8}"; RESUME="${RESUME:-0}"
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 CONFIG="$HERE/raft-full-gpu.json"
 
@@ -34,8 +35,8 @@ run_train() {  # run_train DEVICE STEPS BATCH DIR [--resume]
 samples_per_s() { "$PY" -c "import json,sys; r=[json.loads(l) for l in open(sys.argv[1]) if 'samples_per_s' in l]; print(r[-1]['samples_per_s'])" "$1/metrics.jsonl"; }
 
 rm -rf "$OUT/cpu-ref"
-echo "[train_full] CPU reference: $CPU_STEPS steps of batch 8"
-run_train cpu "$CPU_STEPS" 8 "$OUT/cpu-ref"
+echo "[train_full] CPU reference: $CPU_STEPS steps of batch $CPU_BATCH"
+run_train cpu "$CPU_STEPS" "$CPU_BATCH" "$OUT/cpu-ref"
 cpu_rate="$(samples_per_s "$OUT/cpu-ref")"
 
 echo "[train_full] $DEVICE: $STEPS steps of batch $BATCH"

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -80,7 +81,9 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if problem:
         raise ScodError(f"checkpoint {p} {problem}; give a model.pt")
     try:
-        ckpt = torch.load(p, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch warns on stderr about a foreign pickle before it refuses it
+            warnings.simplefilter("ignore")
+            ckpt = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # pickle errors, truncated files, non-weights content
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
         raise ScodError(f"checkpoint {p} is not a plain-weights file ({type(exc).__name__}: {first}); loading it "

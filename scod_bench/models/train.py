@@ -36,6 +36,7 @@ import shutil
 import sys
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -471,7 +472,9 @@ def _read_state(path: Path, device: str) -> dict[str, Any]:
     import torch
 
     try:
-        state = torch.load(path, map_location=device, weights_only=True)
+        with warnings.catch_warnings():  # torch warns on stderr about a foreign pickle before it refuses it
+            warnings.simplefilter("ignore")
+            state = torch.load(path, map_location=device, weights_only=True)
     except Exception as exc:  # truncated, empty, foreign or pickled-code files
         raise ScodError(f"{path} cannot be loaded as a training state ({type(exc).__name__}); delete it to resume "
                         "from the one before, or choose another --out") from None
