@@ -2,16 +2,14 @@
 
 Walls, floor and furniture are static actors (immovable); movable objects are
 dynamic actors, one per object, so each has its own segmentation id. Procedural
-textures are PNG files generated with OpenCV into a cache directory.
+textures are made in memory (``texture_pixels``) and handed to SAPIEN as arrays.
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
-import os
-import shutil
-import tempfile
+from collections import OrderedDict
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
@@ -41,86 +39,139 @@ Y_UP_TO_Z_UP = [math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0]  # +90 deg about x
 CYL_UPRIGHT = [math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0]  # SAPIEN cylinders lie along x
 
 
-_EPHEMERAL_DIR: Path | None = None
+TEXTURE_CACHE_BYTES = 256 * 2**20
+"""Texel bytes kept between scenes for the fixed palettes' textures (their scenes repeat them)."""
 
 
-def texture_dir() -> Path:
-    """Where textures are written: the shared content-addressed cache, or the scene-private directory of
-    ``ephemeral_textures``."""
-    if _EPHEMERAL_DIR is not None:
-        return _EPHEMERAL_DIR
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    d = Path(base) / "scod-bench" / "textures"
-    d.mkdir(parents=True, exist_ok=True)
-    return d
+class _TextureCache:
+    """SAPIEN textures by content key, oldest dropped first past ``TEXTURE_CACHE_BYTES``.
+
+    Inside ``ephemeral_textures`` (a randomized scene, whose textures never recur) the cache holds
+    only that scene's textures and is emptied when the block ends, so memory does not grow with the
+    number of scenes."""
+
+    def __init__(self) -> None:
+        self.items: OrderedDict[str, tuple[sapien.render.RenderTexture2D, int]] = OrderedDict()
+        self.nbytes = 0
+        self.ephemeral = False
+
+    def get(self, key: str) -> sapien.render.RenderTexture2D | None:
+        hit = self.items.get(key)
+        if hit is None:
+            return None
+        self.items.move_to_end(key)
+        return hit[0]
+
+    def put(self, key: str, tex: sapien.render.RenderTexture2D, nbytes: int) -> None:
+        self.items[key] = (tex, nbytes)
+        self.nbytes += nbytes
+        while not self.ephemeral and self.nbytes > TEXTURE_CACHE_BYTES and len(self.items) > 1:
+            _, (_, n) = self.items.popitem(last=False)
+            self.nbytes -= n
+
+    def clear(self) -> None:
+        self.items.clear()
+        self.nbytes = 0
+
+
+_TEXTURES = _TextureCache()
 
 
 @contextmanager
 def ephemeral_textures(enabled: bool = True):
-    """Inside the block, textures go to a private temporary directory that is deleted afterwards, and
-    SAPIEN's image cache is cleared: a randomized scene's textures are never reused, so caching them
-    would grow the disk cache and the renderer's memory with every scene (an 11 GB process after 3,400
-    train-dr tuples). The textures stay loaded in the scene's materials."""
-    global _EPHEMERAL_DIR
+    """Inside the block, textures are kept for this scene only: a randomized scene's textures are
+    never reused, so keeping them would grow the renderer's memory with every scene (an 11 GB process
+    after 3,400 train-dr tuples, when they went through SAPIEN's image cache). The textures stay
+    loaded in the scene's materials."""
     if not enabled:
         yield
         return
-    _EPHEMERAL_DIR = Path(tempfile.mkdtemp(prefix="scod-textures-"))
+    saved = _TEXTURES.items, _TEXTURES.nbytes
+    _TEXTURES.items, _TEXTURES.nbytes, _TEXTURES.ephemeral = OrderedDict(), 0, True
     try:
         yield
     finally:
-        shutil.rmtree(_EPHEMERAL_DIR, ignore_errors=True)
-        _EPHEMERAL_DIR = None
-        sapien.render.clear_cache(models=False, images=True, shaders=False)
+        _TEXTURES.items, _TEXTURES.nbytes = saved
+        _TEXTURES.ephemeral = False
 
 
-def make_texture(pattern: str, colors, nx: int, ny: int, px: int = 32) -> Path:
-    """A PNG with ``nx`` x ``ny`` pattern periods (``px`` pixels each); cached by content."""
+def _period(pattern: str, px: int) -> tuple[int, int]:
+    """(rows, columns) after which ``pattern``'s selector repeats exactly; 0 = not periodic."""
+    half = max(1, px // 2)
+    return {"checker": (2 * px, 2 * px), "stripes": (1, 2 * half), "planks": (6 * half, 2 * px),
+            "gradient": (1, px), "plain": (1, 1)}.get(pattern, (0, 0))
+
+
+def _selector(pattern: str, h: int, w: int, px: int) -> np.ndarray:
+    """Which texels take the second colour, (h, w) bool, from the pattern's definition per texel."""
+    yy, xx = np.mgrid[0:h, 0:w]
+    if pattern == "checker":
+        return ((xx // px) + (yy // px)) % 2 == 1
+    if pattern == "stripes":
+        return (xx // (px // 2)) % 2 == 1
+    if pattern == "planks":
+        row = yy // (px // 2)
+        sel = ((xx + (row % 3) * px // 3) // px + row) % 2 == 1
+        return sel | ((yy % (px // 2)) == 0)
+    return np.zeros((h, w), bool)
+
+
+def texture_pixels(pattern: str, colors, nx: int, ny: int, px: int = 32) -> np.ndarray:
+    """The texels of ``nx`` x ``ny`` pattern periods (``px`` pixels each): (ny*px, nx*px, 4) uint8 RGBA,
+    alpha 255. A periodic pattern is computed over one period and tiled (the same texels as computing
+    every one: each is a function of its position modulo the period); ``noise`` is computed whole."""
     nx, ny = max(1, nx), max(1, ny)
-    key = hashlib.sha256(repr((pattern, colors, nx, ny, px)).encode()).hexdigest()[:20]
-    path = texture_dir() / f"{key}.png"
-    if path.exists():
-        return path
     c0 = np.array(colors[0]) * 255
     c1 = np.array(colors[1]) * 255
     h, w = ny * px, nx * px
-    yy, xx = np.mgrid[0:h, 0:w]
-    if pattern == "checker":
-        sel = ((xx // px) + (yy // px)) % 2 == 1
-    elif pattern == "stripes":
-        sel = (xx // (px // 2)) % 2 == 1
-    elif pattern == "planks":
-        row = yy // (px // 2)
-        sel = ((xx + (row % 3) * px // 3) // px + row) % 2 == 1
-        sel |= (yy % (px // 2)) == 0
-    elif pattern in ("noise", "gradient"):
-        img = _blend_texture(pattern, c0, c1, h, w, px, key)
-        sel = None
+    th, tw = _period(pattern, px)
+    th, tw = (min(th, h), min(tw, w)) if th else (h, w)
+    if pattern in ("noise", "gradient"):
+        key = hashlib.sha256(repr((pattern, colors, nx, ny, px)).encode()).hexdigest()[:20]
+        tile = _blend_texture(pattern, c0, c1, th, tw, px, key, full=(h, w))
     else:
-        sel = np.zeros((h, w), bool)
-    if sel is not None:
-        img = np.where(sel[..., None], c1, c0).astype(np.uint8)
-    tmp = path.with_suffix(f".{os.getpid()}.tmp.png")
-    cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-    os.replace(tmp, path)
-    return path
+        tile = np.where(_selector(pattern, th, tw, px)[..., None], c1, c0).astype(np.uint8)
+    rgba = np.empty((th, tw, 4), np.uint8)
+    rgba[..., :3], rgba[..., 3] = tile, 255
+    if (th, tw) != (h, w):
+        rgba = np.tile(rgba, (-(-h // th), -(-w // tw), 1))[:h, :w]
+    return np.ascontiguousarray(rgba)
 
 
-def _blend_texture(pattern: str, c0, c1, h: int, w: int, px: int, key: str) -> np.ndarray:
-    """``noise``: smooth value noise with one feature per period; ``gradient``: a ramp per period (uint8 RGB)."""
+def make_texture(pattern: str, colors, nx: int, ny: int, px: int = 32) -> sapien.render.RenderTexture2D:
+    """The colour texture of ``texture_pixels``, made once per content while it stays cached.
+
+    The texels, format (``R8G8B8A8Unorm``, sRGB), mip levels, filter and address mode are exactly
+    those SAPIEN makes from the same image saved as a PNG file (``tests/test_textures.py``)."""
+    key = repr((pattern, colors, max(1, nx), max(1, ny), px))  # as given: the noise seed is drawn from it
+    tex = _TEXTURES.get(key)
+    if tex is None:
+        pixels = texture_pixels(pattern, colors, nx, ny, px)
+        tex = sapien.render.RenderTexture2D(pixels, "R8G8B8A8Unorm", srgb=True)
+        _TEXTURES.put(key, tex, pixels.nbytes)
+    return tex
+
+
+def _blend_texture(pattern: str, c0, c1, h: int, w: int, px: int, key: str,
+                   full: tuple[int, int] | None = None) -> np.ndarray:
+    """``noise``: smooth value noise with one feature per period; ``gradient``: a ramp per period (uint8 RGB).
+
+    ``full`` is the (h, w) of the whole texture: noise is resized from a coarse grid sized by it."""
+    fh, fw = full or (h, w)
     if pattern == "noise":
         rng = np.random.default_rng(int(key, 16))
-        coarse = rng.random((max(2, h // px + 2), max(2, w // px + 2))).astype(np.float32)
-        a = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC).clip(0, 1)
+        coarse = rng.random((max(2, fh // px + 2), max(2, fw // px + 2))).astype(np.float32)
+        a = cv2.resize(coarse, (fw, fh), interpolation=cv2.INTER_CUBIC).clip(0, 1)
     else:
         a = ((np.arange(w) % px) / max(1, px - 1)).astype(np.float32)[None, :].repeat(h, 0)
     return (c0 * (1 - a[..., None]) + c1 * a[..., None]).clip(0, 255).astype(np.uint8)
 
 
-def _material(color, texture: Path | None = None, roughness: float = 0.7) -> sapien.render.RenderMaterial:
+def _material(color, texture: sapien.render.RenderTexture2D | None = None,
+              roughness: float = 0.7) -> sapien.render.RenderMaterial:
     mat = sapien.render.RenderMaterial(base_color=[*color, 1.0], roughness=roughness, metallic=0.0)
     if texture is not None:
-        mat.base_color_texture = sapien.render.RenderTexture2D(str(texture))
+        mat.base_color_texture = texture
     return mat
 
 

@@ -131,6 +131,17 @@ class SCODHomeEnv(BaseEnv):
         """Advance one control step (0.1 s) with ``action`` without rendering observations."""
         self._step_action(action)
 
-    def capture_camera(self) -> dict[str, torch.Tensor]:
-        """Render the head camera now: {"rgb": 1xHxWx3 uint8, "segmentation": 1xHxWx1 int16}."""
-        return self._get_obs_sensor_data()[CAMERA_UID]
+    def capture_camera(self) -> dict[str, np.ndarray]:
+        """Render the head camera now: {"rgb": HxWx3 uint8, "segmentation": HxW int16 actor ids}.
+
+        With ManiSkill's ``minimal`` shader (its CPU default) the two arrays are read straight from SAPIEN's
+        pictures: ManiSkill's sensor path makes the same arrays through torch and also converts position
+        and depth, which nothing here reads. Any other shader goes through ManiSkill's path."""
+        sensor = self.scene.sensors[CAMERA_UID]
+        if sensor.config.shader_config.shader_pack != "minimal" or self._hidden_objects:
+            data = self._get_obs_sensor_data()[CAMERA_UID]
+            return {"rgb": data["rgb"][0].cpu().numpy(), "segmentation": data["segmentation"][0, ..., 0].cpu().numpy()}
+        self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+        camera = sensor.camera._render_cameras[0]
+        camera.take_picture()
+        return {"rgb": camera.get_picture("Color")[..., :3], "segmentation": camera.get_picture("PositionSegmentation")[..., 3]}

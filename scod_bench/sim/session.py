@@ -17,6 +17,7 @@ import numpy as np
 from scod_bench.core.errors import ConfigError, RendererUnavailable
 
 from .dofs import ACTION_DIM, CONTROL_MODE, DOFS, GRIPPER_INDEX, HELD_DOFS, LAG_ALLOWANCE, DofSpec, gripper_action
+from .drive import DirectDrive, UnsupportedController
 from .layout import HomeLayout
 from .state import Frame, RobotState, StartState, WorldState
 
@@ -92,6 +93,13 @@ class SettleConfig:
     object_speed: float = 2e-3  # m/s
 
 
+def _direct_drive(env) -> DirectDrive | None:
+    try:
+        return DirectDrive(env)
+    except UnsupportedController:
+        return None
+
+
 class SimSession:
     """Owns one ``SCODHome-v1`` environment. Not thread-safe; one per process."""
 
@@ -104,6 +112,7 @@ class SimSession:
         """The field of view of the next rebuilt scene (``set_fov``)."""
         self.backend = backend
         self.env = self._make_env(layout)
+        self._drive = _direct_drive(self.env)
         self._check_portable()
         self.layout = layout
         self.reconfigure_count = 1
@@ -161,6 +170,7 @@ class SimSession:
         if layout == self.layout and not fresh:
             return
         self.env.load_layout(layout)
+        self._drive = _direct_drive(self.env)
         self._check_portable()
         self.layout = layout
         self.reconfigure_count += 1
@@ -239,7 +249,7 @@ class SimSession:
         """
         a = np.zeros(ACTION_DIM, dtype=np.float32)
         a[GRIPPER_INDEX] = gripper_action(self._gripper)
-        q = self.robot.get_qpos()[0].cpu().numpy()
+        q = self._qpos()
         moves = dict(zip((d.name for d in dofs), deltas if deltas is not None else np.zeros(len(dofs))))
         for name, spec in HELD_DOFS.items():
             if name not in self._targets:
@@ -255,15 +265,28 @@ class SimSession:
             a[spec.index] = float(np.clip(moves["base_rotation"] / spec.per_unit, -1.0, 1.0))
         return a
 
+    def _qpos(self) -> np.ndarray:
+        """Active joint positions (n,) float32, in ``robot.get_active_joints()`` order."""
+        return self._drive.qpos() if self._drive is not None else self.robot.get_qpos()[0].cpu().numpy()
+
+    def step(self, action: np.ndarray) -> None:
+        """One control step (0.1 s) of ``action`` (13,) float32: through ``drive.DirectDrive`` (the same
+        drive targets as ManiSkill's controllers, set directly), or ManiSkill's own path where the
+        controllers are ones it does not reproduce."""
+        if self._drive is not None:
+            self._drive.apply(action)
+        else:
+            self.env.apply_action(action)
+
     def command(self, dofs: tuple[DofSpec, ...], deltas: np.ndarray) -> None:
         """Hold one command for 0.1 s: ``deltas`` (len(dofs),) joint deltas in rad (or m)."""
-        self.env.apply_action(self.action(dofs, deltas))
+        self.step(self.action(dofs, deltas))
 
     def settle(self, cfg: SettleConfig = SettleConfig(), dofs: tuple[DofSpec, ...] = ()) -> int:
         """Hold still (commanded ``dofs`` where they are, the rest at their start) until
         joint and object speeds drop below the thresholds; returns the steps taken."""
         for step in range(1, cfg.max_steps + 1):
-            self.env.apply_action(self.action(dofs))
+            self.step(self.action(dofs))
             if step >= cfg.min_steps and self._at_rest(cfg):
                 return step
         return cfg.max_steps
@@ -281,8 +304,8 @@ class SimSession:
 
     def capture(self) -> Frame:
         data = self.env.capture_camera()
-        rgb = data["rgb"][0].cpu().numpy().astype(np.uint8)
-        seg = data["segmentation"][0, ..., 0].cpu().numpy().astype(np.int32)
+        rgb = data["rgb"].astype(np.uint8)
+        seg = data["segmentation"].astype(np.int32)
         return Frame(rgb=np.ascontiguousarray(rgb), seg=np.ascontiguousarray(seg))
 
     def joint_positions(self) -> dict[str, float]:
