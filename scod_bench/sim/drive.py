@@ -36,7 +36,10 @@ class _Scale:
         return cls(0.5 * (hi + lo), 0.5 * (hi - lo))
 
     def __call__(self, a: np.ndarray) -> np.ndarray:
-        return self.mid + self.half * np.clip(a, np.float32(-1), np.float32(1))
+        return self.mid + self.half * np.minimum(np.maximum(a, _MINUS_ONE), _ONE)  # clip; NaN is refused earlier
+
+
+_ONE, _MINUS_ONE = np.float32(1), np.float32(-1)
 
 
 @dataclass(frozen=True)
@@ -134,7 +137,14 @@ class DirectDrive:
 
 def _base_velocity(scaled: np.ndarray, q: np.ndarray, index: np.ndarray) -> np.ndarray:
     """ManiSkill's ``PDBaseForwardVelController``: (forward, yaw rate) -> (vx, vy, yaw rate) in the world,
-    (3,) float32, with the same torch operations on the same tensor layout (its cos and sin are torch's)."""
+    (3,) float32.
+
+    With no forward speed (every SC-experiment: no DOF drives forward) the world velocity is (+0, +0):
+    torch's batched matrix product of a zero vector sums into a zero accumulator, so no sign of cos or
+    sin reaches it (``tests/test_direct_sim_paths.py`` checks this against the torch code over thousands
+    of yaws in all four quadrants). Otherwise it is ManiSkill's own torch code, on the same tensor layout."""
+    if scaled[0] == 0:
+        return np.array([0.0, 0.0, scaled[1]], np.float32)
     import torch
 
     action = torch.from_numpy(np.ascontiguousarray(scaled, np.float32))[None]

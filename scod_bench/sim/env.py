@@ -8,6 +8,8 @@ Control runs at 10 Hz (each action is held 0.1 s, as in the paper) with
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 import sapien
 import torch
@@ -65,6 +67,40 @@ class FetchHeadCamera(Fetch):
     @property
     def _sensor_configs(self):
         return [c for c in super()._sensor_configs if c.uid == CAMERA_UID]
+
+    def _load_articulation(self, initial_pose=None):
+        """ManiSkill's loading, with Fetch's URDF document parsed once per process (``_urdf_parsed_once``)."""
+        with _urdf_parsed_once():
+            super()._load_articulation(initial_pose)
+
+
+_PARSED_URDF: dict[tuple, object] = {}
+
+
+@contextmanager
+def _urdf_parsed_once():
+    """Inside the block SAPIEN's URDF loader takes the parsed document (``urchin.URDF``) of a URDF text it has
+    parsed before from memory: every scene rebuild loads the same Fetch, and parsing it was a quarter of
+    building the robot. The loader only reads the document to make the scene's builders, so the robot
+    built from it is the one built from a fresh parse (the release's rows are unchanged)."""
+    from lxml import etree
+    from sapien.wrapper import urdf_loader
+
+    parse = urdf_loader.URDF
+
+    class ParsedOnce:
+        @classmethod
+        def _from_xml(cls, node, path, lazy_load_meshes):
+            key = (path, lazy_load_meshes, etree.tostring(node))
+            if key not in _PARSED_URDF:
+                _PARSED_URDF[key] = parse._from_xml(node, path, lazy_load_meshes=lazy_load_meshes)
+            return _PARSED_URDF[key]
+
+    urdf_loader.URDF = ParsedOnce
+    try:
+        yield
+    finally:
+        urdf_loader.URDF = parse
 
 
 @register_env(ENV_ID, max_episode_steps=None, override=True)

@@ -24,6 +24,7 @@ from .state import Frame, RobotState, StartState, WorldState
 SUPPORTED_RESOLUTIONS = (128, 256)
 FOV_RANGE_DEG = (20.0, 120.0)
 BASE_JOINTS = ("root_x_axis_joint", "root_y_axis_joint", "root_z_rotation_joint")
+GRIPPER_LINKS = ("wrist_roll_link", "gripper_link", "l_gripper_finger_link", "r_gripper_finger_link")
 
 
 def ensure_runtime_dir() -> None:
@@ -292,11 +293,11 @@ class SimSession:
         return cfg.max_steps
 
     def _at_rest(self, cfg: SettleConfig) -> bool:
-        qvel = np.abs(self.robot.get_qvel()[0].cpu().numpy())
-        if qvel.max() > cfg.joint_speed:
+        """Joint and object speeds below the thresholds (PhysX's own float32 velocities)."""
+        if np.abs(self.robot._objs[0].get_qvel()).max() > cfg.joint_speed:
             return False
         for actor in self.object_actors().values():
-            if float(np.linalg.norm(actor.get_linear_velocity()[0].cpu().numpy())) > cfg.object_speed:
+            if float(np.linalg.norm(actor._bodies[0].linear_velocity)) > cfg.object_speed:
                 return False
         return True
 
@@ -326,8 +327,7 @@ class SimSession:
 
     def lowest_gripper_point(self) -> float:
         """Lowest z (m) of the wrist, gripper and finger collision shapes, world frame."""
-        names = ("wrist_roll_link", "gripper_link", "l_gripper_finger_link", "r_gripper_finger_link")
-        links = [link for link in self.robot.get_links() if link.name in names]
+        links = [link for link in self.robot.get_links() if link.name in GRIPPER_LINKS]
         return float(min(link._objs[0].compute_global_aabb_tight()[0][2] for link in links))
 
     def close(self) -> None:

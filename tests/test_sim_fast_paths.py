@@ -1,4 +1,4 @@
-"""The direct drive and capture: exactly the drive targets and pictures of ManiSkill's own path, step after step."""
+"""The session's fast paths give ManiSkill's own results bit for bit: direct drive, direct capture, Fetch parsed once."""
 
 import numpy as np
 import pytest
@@ -113,3 +113,54 @@ def test_a_capture_reads_the_pictures_maniskills_sensor_path_makes(session, defa
     assert np.array_equal(frame.rgb, theirs["rgb"][0].numpy()) and frame.rgb.dtype == np.uint8
     assert np.array_equal(frame.seg, theirs["segmentation"][0, ..., 0].numpy().astype(np.int32))
     assert len(np.unique(frame.seg)) > 3
+
+
+def _torch_base_velocity(scaled: np.ndarray, yaw: np.float32) -> np.ndarray:
+    """ManiSkill's PDBaseForwardVelController.set_action, written out."""
+    action = torch.from_numpy(scaled)[None]
+    ori = torch.from_numpy(np.array([[0.0, 0.0, yaw]], np.float32))[:, 2]
+    rot = torch.zeros(1, 2, 2)
+    rot[:, 0, 0], rot[:, 0, 1] = torch.cos(ori), -torch.sin(ori)
+    rot[:, 1, 0], rot[:, 1, 1] = torch.sin(ori), torch.cos(ori)
+    move = action.clone()
+    move[:, 1] = 0
+    vel = (rot @ move.float().unsqueeze(-1)).squeeze(-1)
+    return torch.hstack([vel, action[:, 1:]])[0].numpy()
+
+
+def test_the_base_velocity_without_forward_speed_is_torchs_bit_for_bit_at_every_yaw():
+    from scod_bench.sim.drive import _base_velocity
+
+    rng = np.random.default_rng(7)
+    yaws = np.concatenate([rng.uniform(-7, 7, 5000), [0.0, -0.0, np.pi / 2, -np.pi / 2, np.pi, -np.pi]])
+    for yaw in yaws.astype(np.float32):
+        for scaled in (np.array([0.0, rng.uniform(-3.14, 3.14)], np.float32), np.array([-0.0, 0.0], np.float32),
+                       np.array([rng.uniform(-1, 1), rng.uniform(-3.14, 3.14)], np.float32)):
+            ours = _base_velocity(scaled, np.array([0.0, 0.0, yaw], np.float32), np.arange(3))
+            assert np.array_equal(ours.view(np.uint32), _torch_base_velocity(scaled, yaw).view(np.uint32)), yaw
+
+
+def _robot_fingerprint(session) -> list:
+    """What PhysX holds of the robot: links (mass, inertia, collision shapes) and joints (limits, frames, drives)."""
+    art = session.robot._objs[0]
+    out: list = []
+    for link in art.get_links():
+        shapes = [(type(s).__name__, tuple(s.local_pose.p), tuple(s.local_pose.q),
+                   tuple(np.asarray(getattr(s, "scale", ())).ravel()), len(getattr(s, "vertices", ())))
+                  for s in link.collision_shapes]
+        out.append((link.name, link.mass, tuple(link.inertia), tuple(link.cmass_local_pose.p), shapes))
+    for j in art.get_active_joints():
+        out.append((j.name, tuple(np.asarray(j.limit).ravel()), tuple(j.pose_in_parent.p), tuple(j.pose_in_child.q),
+                    j.stiffness, j.damping, j.force_limit))
+    return out
+
+
+def test_a_robot_built_from_the_kept_parse_is_the_robot_of_a_fresh_parse(session, default_layout):
+    from scod_bench.sim import env
+
+    env._PARSED_URDF.clear()
+    session.load(default_layout, fresh=True)  # parsed afresh
+    fresh = _robot_fingerprint(session)
+    assert len(env._PARSED_URDF) == 1
+    session.load(default_layout, fresh=True)  # from the kept parse
+    assert _robot_fingerprint(session) == fresh and len(fresh) > 20
