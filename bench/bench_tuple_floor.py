@@ -15,7 +15,9 @@ time) in a second pass over the same rows, which do the same work. Scene buildin
 that are rejected and conversions are not in the floor: they are the gap the ratio shows.
 
 Printed per tree and split: tuples/s, attempts per tuple (SC-experiments: experiments run per accepted
-one), the floor's tuples/s, and the ratio; then whether both trees made the same rows byte for byte.
+one), the floor's tuples/s, and the ratio; where a row's time goes under the profiler (scene rebuild,
+start and settling, playing the two orders, captures, labelling, PNG encoding, and PhysX's share: what
+stands between a tuple and its floor); then whether both trees made the same rows byte for byte.
 Run it while nothing else loads the CPU.
 """
 
@@ -89,21 +91,36 @@ PHYSICS = ("sapien.pysapien.step",)
 RENDER = ("sapien.pysapien.render.take_picture", "sapien.pysapien.render.get_picture")
 
 
-def _simulator_seconds(make_rows) -> tuple[float, float]:
+PARTS = {  # where a row's time goes: (file suffix, function) of code both trees have
+    "scene rebuild": ("scod_bench/sim/env.py", "load_layout"),
+    "start + settle": ("scod_bench/sim/session.py", "set_start"),
+    "playing the orders": ("scod_bench/generation/experiment.py", "play"),
+    "captures": ("scod_bench/sim/session.py", "capture"),
+    "labelling": ("scod_bench/generation/label.py", "label_outcome"),
+    "PNG encoding": ("scod_bench/generation/dataset_writer.py", "row_from_tuple"),
+}
+
+
+def _simulator_seconds(make_rows) -> tuple[float, float, dict[str, float]]:
     """Seconds inside PhysX's step and inside SAPIEN's render calls while ``make_rows()`` runs (cProfile's
-    own time of those built-ins; the Python around them is what the profiler slows, not they)."""
+    own time of those built-ins; the Python around them is what the profiler slows, not they), and the
+    cumulative seconds of each of ``PARTS`` (under the profiler: Python-heavy parts read high)."""
     import cProfile
     import pstats
 
     prof = cProfile.Profile()
     prof.runcall(make_rows)
     physics = render = 0.0
-    for (file, _, name), (_, _, own, _, _) in pstats.Stats(prof).stats.items():  # type: ignore[attr-defined]
+    parts = dict.fromkeys(PARTS, 0.0)
+    for (file, _, name), (_, _, own, cum, _) in pstats.Stats(prof).stats.items():  # type: ignore[attr-defined]
         if file == "~" and any(k in name for k in PHYSICS) and "render" not in name:
             physics += own
         elif file == "~" and any(k in name for k in RENDER):
             render += own
-    return physics, render
+        for part, (suffix, func) in PARTS.items():
+            if name == func and file.endswith(suffix):
+                parts[part] += cum
+    return physics, render, parts
 
 
 def worker(split: str, first: int, n: int) -> dict:
@@ -146,10 +163,11 @@ def worker(split: str, first: int, n: int) -> dict:
                 accepted_rows += 1
     wall = time.perf_counter() - t0
     steps, captures = counter.steps, counter.captures
-    physics_s, render_s = _simulator_seconds(lambda: [rows.make_row(spec, i) for i in range(first, first + n)])
+    physics_s, render_s, parts = _simulator_seconds(lambda: [rows.make_row(spec, i) for i in range(first, first + n)])
     step_s, render_s = physics_s / max(1, steps), render_s / max(1, captures)  # the same rows: the same work
     floor = (accepted_steps * step_s + accepted_captures * render_s) / max(1, accepted_rows)
     return {"split": split, "kind": spec.kind, "tuples": n, "wall_s": wall, "attempts": attempts / n,
+            "parts_s": {k: v / n for k, v in parts.items()}, "physics_s": physics_s / n,
             "floor_s": floor, "step_ms": step_s * 1e3, "render_ms": render_s * 1e3,
             "accepted_steps": accepted_steps / max(1, accepted_rows),
             "accepted_captures": accepted_captures / max(1, accepted_rows), "rows_sha256": digest.hexdigest()}
@@ -195,6 +213,9 @@ def main() -> int:
                     results[name][split] = r = _run_worker(tree, split, args.first, args.tuples)
                     label = args.old if name == "old" else "new"
                     print(_line(label, r), flush=True)
+                    print(f"{'':>8} {'':<10} per row under the profiler: " + ", ".join(
+                        f"{k} {v:.3f} s" for k, v in r["parts_s"].items() if v) +
+                        f"; of which PhysX steps {r['physics_s']:.3f} s", flush=True)
                 same = results["old"][split]["rows_sha256"] == results["new"][split]["rows_sha256"]
                 speedup = results["old"][split]["wall_s"] / results["new"][split]["wall_s"]
                 print(f"{'':>8} {split:<10} speed-up {speedup:.2f}x; rows byte-identical old vs new: {same}", flush=True)
