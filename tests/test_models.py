@@ -179,9 +179,9 @@ def test_naive_is_fitted_on_val_and_picks_a_threshold(tmp_path, generated_split)
     assert float(loaded.tau) == pytest.approx(res["val"]["tau"])
 
 
-def _config(tmp_path):
+def _config(tmp_path, steps: int = 8):
     cfg = tmp_path / "cfg.json"
-    cfg.write_text(json.dumps({"model": {"iters": 2}, "train": {"steps": 8, "batch_size": 2, "checkpoint_every": 2,
+    cfg.write_text(json.dumps({"model": {"iters": 2}, "train": {"steps": steps, "batch_size": 2, "checkpoint_every": 2,
                                                                 "log_every": 1, "threads": 1}}))
     return cfg
 
@@ -418,7 +418,8 @@ def test_an_interrupted_training_names_its_last_checkpoint_and_the_resume_hint(t
     import signal
     import time
 
-    cfg, out = _config(tmp_path), tmp_path / "run"
+    # 48 steps: the interrupt lands while it runs even when a loaded machine starves this poll for seconds
+    cfg, out = _config(tmp_path, steps=48), tmp_path / "run"
     proc = subprocess.Popen(_train_cmd(generated_split, out, cfg), stderr=subprocess.PIPE, text=True)
     target = out / "checkpoints" / "step-0000002.pt"
     deadline = time.time() + 300
