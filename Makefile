@@ -20,6 +20,7 @@ test: setup
 bench: setup
 	@mkdir -p -m 700 $(XDG_RUNTIME_DIR)
 	$(PY) bench/bench_experiment.py
+	$(PY) bench/bench_tuple_floor.py
 
 doctor: setup
 	$(VENV)/bin/scod-bench doctor
