@@ -40,7 +40,6 @@ SWEEP_MARGIN = 0.08
 FLOOR_CLEARANCE = 0.01
 """The gripper's lowest point must be this high (m) for a pan to be free of the floor."""
 CONTACT_OUTCOMES = {"moved": "movable", "different": "anything"}
-GRIPPER_LINKS = ("wrist_roll_link", "gripper_link", "l_gripper_finger_link", "r_gripper_finger_link")
 
 
 # --- the geometry -------------------------------------------------------------------------------------
@@ -215,7 +214,7 @@ def pan_range(actions: np.ndarray, perm: np.ndarray | None = None) -> tuple[floa
 
 def untouchable(session, dofs, outcome: str, pan: tuple[float, float]) -> str | None:
     """Why a pan-only sequence over ``pan`` (rad from the settled start) cannot reach ``outcome``; None if it might."""
-    from scod_bench.sim.session import SettleConfig
+    from scod_bench.sim.session import GRIPPER_LINKS, SettleConfig
 
     need = CONTACT_OUTCOMES.get(outcome)
     if need is None or tuple(d.name for d in dofs) != ("shoulder_pan_joint",) or not session._at_rest(SettleConfig()):

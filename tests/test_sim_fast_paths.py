@@ -115,29 +115,18 @@ def test_a_capture_reads_the_pictures_maniskills_sensor_path_makes(session, defa
     assert len(np.unique(frame.seg)) > 3
 
 
-def _torch_base_velocity(scaled: np.ndarray, yaw: np.float32) -> np.ndarray:
-    """ManiSkill's PDBaseForwardVelController.set_action, written out."""
-    action = torch.from_numpy(scaled)[None]
-    ori = torch.from_numpy(np.array([[0.0, 0.0, yaw]], np.float32))[:, 2]
-    rot = torch.zeros(1, 2, 2)
-    rot[:, 0, 0], rot[:, 0, 1] = torch.cos(ori), -torch.sin(ori)
-    rot[:, 1, 0], rot[:, 1, 1] = torch.sin(ori), torch.cos(ori)
-    move = action.clone()
-    move[:, 1] = 0
-    vel = (rot @ move.float().unsqueeze(-1)).squeeze(-1)
-    return torch.hstack([vel, action[:, 1:]])[0].numpy()
-
-
 def test_the_base_velocity_without_forward_speed_is_torchs_bit_for_bit_at_every_yaw():
-    from scod_bench.sim.drive import _base_velocity
+    from scod_bench.sim.drive import _base_velocity, _maniskill_base_velocity
 
     rng = np.random.default_rng(7)
     yaws = np.concatenate([rng.uniform(-7, 7, 5000), [0.0, -0.0, np.pi / 2, -np.pi / 2, np.pi, -np.pi]])
     for yaw in yaws.astype(np.float32):
         for scaled in (np.array([0.0, rng.uniform(-3.14, 3.14)], np.float32), np.array([-0.0, 0.0], np.float32),
                        np.array([rng.uniform(-1, 1), rng.uniform(-3.14, 3.14)], np.float32)):
-            ours = _base_velocity(scaled, np.array([0.0, 0.0, yaw], np.float32), np.arange(3))
-            assert np.array_equal(ours.view(np.uint32), _torch_base_velocity(scaled, yaw).view(np.uint32)), yaw
+            q = np.array([0.0, 0.0, yaw], np.float32)
+            ours = _base_velocity(scaled, q, np.arange(3))
+            theirs = _maniskill_base_velocity(scaled, q, np.arange(3))
+            assert np.array_equal(ours.view(np.uint32), theirs.view(np.uint32)), yaw
 
 
 def _robot_fingerprint(session) -> list:

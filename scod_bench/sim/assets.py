@@ -69,10 +69,6 @@ class _TextureCache:
             _, (_, n) = self.items.popitem(last=False)
             self.nbytes -= n
 
-    def clear(self) -> None:
-        self.items.clear()
-        self.nbytes = 0
-
 
 _TEXTURES = _TextureCache()
 

@@ -7,7 +7,7 @@ quarter of an SC-experiment's time on the CPU). :class:`DirectDrive` does the sa
 the same order on NumPy arrays and hands PhysX the same float32 values, then steps the physics
 ``substeps`` times. It reads the controllers' settings from ManiSkill's own controller objects and
 refuses (``UnsupportedController``) any it does not reproduce, so a changed ManiSkill cannot silently
-change the physics. ``tests/test_direct_drive.py`` compares the targets PhysX holds after every step,
+change the physics. ``tests/test_sim_fast_paths.py`` compares the targets PhysX holds after every step,
 both ways.
 """
 
@@ -141,10 +141,16 @@ def _base_velocity(scaled: np.ndarray, q: np.ndarray, index: np.ndarray) -> np.n
 
     With no forward speed (every SC-experiment: no DOF drives forward) the world velocity is (+0, +0):
     torch's batched matrix product of a zero vector sums into a zero accumulator, so no sign of cos or
-    sin reaches it (``tests/test_direct_sim_paths.py`` checks this against the torch code over thousands
+    sin reaches it (``tests/test_sim_fast_paths.py`` checks this against the torch code over thousands
     of yaws in all four quadrants). Otherwise it is ManiSkill's own torch code, on the same tensor layout."""
     if scaled[0] == 0:
         return np.array([0.0, 0.0, scaled[1]], np.float32)
+    return _maniskill_base_velocity(scaled, q, index)
+
+
+def _maniskill_base_velocity(scaled: np.ndarray, q: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``PDBaseForwardVelController.set_action``'s arithmetic as ManiSkill writes it: ``q`` the (n,) float32
+    joint positions, ``index`` the base joints' positions in it (x, y, yaw); (3,) float32."""
     import torch
 
     action = torch.from_numpy(np.ascontiguousarray(scaled, np.float32))[None]
