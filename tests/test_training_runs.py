@@ -128,3 +128,21 @@ def test_the_warm_restart_factor_is_what_the_optimiser_applies(tmp_path, generat
     sched = Restarts(2, 2)
     assert lrs == pytest.approx([1e-3 * sched.factor(1), 1e-3 * sched.factor(2)])  # logged after each step
     assert not math.isnan(lrs[-1])
+
+
+def test_a_state_saved_at_its_best_pass_holds_the_weights_once_and_resumes_to_the_same_model(tmp_path,
+                                                                                              generated_split):
+    over = {**RESTARTS, "checkpoint_every": 1000}  # states at the cycle ends 2 and 6, each validated
+    run = tmp_path / "run"
+    req = TrainRequest("diff-unet-small", generated_split, run, val=generated_split, train_overrides=over)
+    train(req, progress=False)
+    state = torch.load(run / "checkpoints" / "step-0000002.pt", weights_only=True)
+    assert state["best"]["step"] == 2 and state["best"]["state_dict"] is None  # the first pass is the best so far
+    uninterrupted = torch.load(run / "model.pt", weights_only=True)
+    losses = _losses(run)
+
+    (run / "checkpoints" / "step-0000006.pt").unlink()
+    train(TrainRequest(**{**req.__dict__, "resume": True}), progress=False)
+    resumed = torch.load(run / "model.pt", weights_only=True)
+    assert _losses(run) == losses and resumed["step"] == uninterrupted["step"]
+    assert all(torch.equal(resumed["state_dict"][k], v) for k, v in uninterrupted["state_dict"].items())

@@ -5,8 +5,9 @@ Run directory::
     RUN_DIR/run.json                  model name + config, TrainConfig, data paths, software versions
     RUN_DIR/checkpoints/step-NNNNNNN.pt   full training state every ``checkpoint_every`` steps and at each
                                       cycle end (last 2 kept): weights, optimiser, scheduler, step and the
-                                      best validation pass so far ("best": step, score, val, weights), so
-                                      that run.json, metrics.jsonl and this one file resume the run
+                                      best validation pass so far ("best": step, score, val, weights; the
+                                      weights None when that pass is this step), so that run.json,
+                                      metrics.jsonl and this one file resume the run
     RUN_DIR/best.pt                   the weights of the best validation pass so far (``select_on``), with
                                       its "val" metrics and "score"
     RUN_DIR/last.pt                   the last step's weights
@@ -627,7 +628,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
             # after the validation of this step, so the state holds the best pass up to and including it
             save_atomic({"format": CHECKPOINT_FORMAT, "model": req.model, "step": done,
                          "model_config": dataclasses.asdict(model.cfg), "state_dict": model.state_dict(),
-                         "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), **best.record()},
+                         "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), **best.record(done)},
                         out / "checkpoints" / f"step-{done:07d}.pt")
             for old in _checkpoints(out)[:-2]:
                 old.unlink()
@@ -716,7 +717,14 @@ class _Best:
         best.pt if it is not past ``step``."""
         kept = state.get("best")
         if isinstance(kept, dict):
-            best = cls(out, int(kept["step"]), float(kept["score"]), kept["val"], kept["state_dict"])
+            weights = kept["state_dict"]
+            if weights is None:  # the best pass is the state's own step: its weights are the state's
+                if int(kept["step"]) != int(state["step"]):
+                    raise ScodError(f"the training state of step {state['step']:,} in {out / 'checkpoints'} "
+                                    f"names best pass {kept['step']:,} without its weights; delete it to resume "
+                                    "from the one before, or choose another --out")
+                weights = state["state_dict"]
+            best = cls(out, int(kept["step"]), float(kept["score"]), kept["val"], weights)
             save_atomic({"format": CHECKPOINT_FORMAT, "model": name, "model_config": dataclasses.asdict(model.cfg),
                          "state_dict": best.weights, "step": best.step, "val": best.val, "score": best.score},
                         best.path)
@@ -739,11 +747,14 @@ class _Best:
         self.weights = {k: v.detach().clone() for k, v in model.state_dict().items()}
         return True
 
-    def record(self) -> dict[str, Any]:
-        """``{"best": {step, score, val, state_dict}}`` for the training state ({} before the first pass)."""
+    def record(self, step: int) -> dict[str, Any]:
+        """``{"best": {step, score, val, state_dict}}`` for the training state of ``step`` ({} before the first
+        pass); ``state_dict`` is None when the best pass is ``step`` itself, whose weights the state holds anyway
+        (a state file of a run at its best pass holds the weights once)."""
         if self.step is None:
             return {}
-        return {"best": {"step": self.step, "score": self.score, "val": self.val, "state_dict": self.weights}}
+        weights = None if self.step == step else self.weights
+        return {"best": {"step": self.step, "score": self.score, "val": self.val, "state_dict": weights}}
 
 
 def _val_line(step: int, val: dict[str, Any], score: float, select_on: str, best: _Best, improved: bool) -> str:
