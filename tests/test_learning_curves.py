@@ -51,3 +51,19 @@ def test_the_command_refuses_an_unknown_metric_and_writes_nothing(tmp_path):
                           "--metric", "iou"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "--metric 'iou' is not one of" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_a_validation_pass_records_each_size_bin_and_the_curves_draw_one(tmp_path, generated_split):
+    from scod_bench.evaluation.evaluate import SIZE_BIN_NAMES, load_ground_truth, moved_sizes, size_bins
+
+    over = {"steps": 1, "batch_size": 2, "val_every": 1, "log_every": 1}
+    train(TrainRequest("diff-unet-small", generated_split, tmp_path / "run", val=generated_split,
+                       train_overrides=over), progress=False)
+    val = [json.loads(x)["val"] for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines() if '"val"' in x]
+    gt = load_ground_truth(generated_split)
+    for name, in_bin in size_bins(moved_sizes(gt), gt.truth):
+        value = val[0][f"movable_iou_{name}"]
+        assert (value is None) == (not in_bin.any()) and (value is None or 0.0 <= value <= 1.0)
+    filled = next(b for b in SIZE_BIN_NAMES if val[0][f"movable_iou_{b}"] is not None)
+    svg = draw([read_run(tmp_path / "run")], tmp_path / "bin.svg", metric=f"movable_iou_{filled}").read_text()
+    assert f"moved objects {filled.replace('-', '–')} of the image" in svg

@@ -185,8 +185,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     cu.add_argument("runs", type=Path, nargs="+", metavar="RUN_DIR", help="run directories (train --out)")
     cu.add_argument("--out", type=Path, required=True, help="figure file, .svg or .png")
     cu.add_argument("--metric", default="movable_iou",
-                    help="validation metric: movable_iou, balanced_accuracy, immovable_accuracy, free_space_accuracy "
-                         "or score (the run's select_on sum) (default: movable_iou)")
+                    help="validation metric: movable_iou, balanced_accuracy, immovable_accuracy, free_space_accuracy"
+                         ", score (the run's select_on sum), or one size bin's movable IoU: movable_iou_0-1%%, "
+                         "movable_iou_1-2%%, movable_iou_2-5%%, movable_iou_5-100%% (default: movable_iou)")
     cu.add_argument("--label", nargs="+", default=None, help="legend names, one per run (default: directory names)")
     cu.add_argument("--smooth", type=whole(1, 10_000), default=20, help="loss: trailing mean over N logged points (default: 20)")
     cu.add_argument("--title", default=None, help="figure title")

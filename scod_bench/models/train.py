@@ -347,14 +347,18 @@ def make_optimizer(model, cfg: TrainConfig):
 
 
 def validate(model, val_dir: Path, device: str, batch: int) -> dict[str, Any]:
-    """Evaluator metrics of ``model`` on a split (values only)."""
+    """Evaluator metrics of ``model`` on a split (values only), with the movable IoU of each moved-object size
+    bin as ``movable_iou_<bin>`` (``movable_iou_0-1%``, ...; None for an empty bin)."""
     from scod_bench.evaluation.evaluate import EvalConfig, evaluate
 
     with tempfile.TemporaryDirectory() as tmp:
         preds = Path(tmp) / "val.jsonl"
         write_predictions(model, val_dir, preds, device=device, batch_size=batch, progress=False)
         report = evaluate(preds, val_dir, EvalConfig(verify_files=False))
-    return {k: m["value"] for k, m in report["metrics"].items()}
+    values = {k: m["value"] for k, m in report["metrics"].items()}
+    for name, in_bin in report["breakdown"]["moved_size"].items():
+        values[f"movable_iou_{name}"] = in_bin["movable_iou"]["value"]
+    return values
 
 
 def selection_score(val: dict[str, Any], select_on: str) -> float:

@@ -16,12 +16,16 @@ from pathlib import Path
 
 from scod_bench.core.atomic import write_atomic
 from scod_bench.core.errors import ScodError
+from scod_bench.evaluation.evaluate import SIZE_BIN_NAMES
 
 METRIC_NAMES = {"movable_iou": "movable IoU", "balanced_accuracy": "balanced accuracy",
                 "immovable_accuracy": "immovable accuracy", "free_space_accuracy": "free-space accuracy",
-                "score": "selection score"}
+                "score": "selection score",
+                **{f"movable_iou_{b}": f"movable IoU, moved objects {b.replace('-', '–')} of the image"
+                   for b in SIZE_BIN_NAMES}}
 METRICS = tuple(METRIC_NAMES)
-"""What the validation panel can show: an evaluator metric, or ``score`` (the run's ``select_on`` sum)."""
+"""What the validation panel can show: an evaluator metric, a size bin's movable IoU (``movable_iou_0-1%``, ...;
+passes validated before the bins were logged have none), or ``score`` (the run's ``select_on`` sum)."""
 
 
 @dataclass(frozen=True)
