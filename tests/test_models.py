@@ -209,6 +209,22 @@ def test_init_starts_a_run_from_the_given_weights_and_records_them(tmp_path, gen
                            init=tmp_path / "start.pt"), progress=False)
 
 
+def test_a_fine_tune_validates_its_starting_weights_at_step_0_and_selects_among_them(tmp_path, generated_split):
+    from scod_bench.models.train import validate
+
+    torch.manual_seed(5)
+    start = build_model("diff-unet-small")
+    torch.save(model_checkpoint("diff-unet-small", start, 0), tmp_path / "start.pt")
+    over = {"steps": 1, "batch_size": 2, "lr": 0.0, "weight_decay": 0.0, "val_every": 1, "log_every": 1}
+    train(TrainRequest("diff-unet-small", generated_split, tmp_path / "ft", val=generated_split,
+                       train_overrides=over, init=tmp_path / "start.pt"), progress=False)
+    passes = [json.loads(x) for x in (tmp_path / "ft" / "metrics.jsonl").read_text().splitlines() if '"val"' in x]
+    assert [p["step"] for p in passes] == [0, 1]
+    assert passes[0]["val"] == validate(start.eval(), generated_split, "cpu", 16)  # the --init weights' own pass
+    run = json.loads((tmp_path / "ft" / "run.json").read_text())
+    assert run["selected"]["step"] == 0  # lr 0: step 1 ties step 0, and a tie keeps the earlier pass
+
+
 def test_a_refined_variant_starts_from_the_shared_weights_of_its_base_model_and_predicts_as_it(tmp_path,
                                                                                                generated_split):
     torch.manual_seed(3)

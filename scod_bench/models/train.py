@@ -580,8 +580,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
     _write_run_json(out, dict(record, software=software, precision=precision))
     if not model.trainable:
         return _fit_untrainable(req, model, out)
-    if start:
-        _trim_log(out, start)
+    _trim_log(out, start if start else -1)  # lines past the state resumed from (all when there is no state yet)
     best = _Best.resume(out, start, state, req.model, model)
     ends = cycle_ends(tcfg)
     plateau = _Plateau(tcfg, ends, history)
@@ -596,8 +595,10 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
     if progress and tcfg.cpu_bf16 and precision == "float32" and req.device == "cpu":
         bar.write("cpu_bf16: this CPU has no native bfloat16 (AVX-512 BF16 or AMX); the step runs in float32",
                   file=sys.stderr)
-    t0, seen, loss_sum, loss_n, last_loss = time.time(), 0, 0.0, 0, math.nan
     val: dict[str, Any] | None = None
+    if req.init is not None and req.val is not None and start == 0 and plateau.stopped is None:
+        val = _validation_pass(model, req, tcfg, best, 0, bar)  # where a fine-tune starts from
+    t0, seen, loss_sum, loss_n, last_loss = time.time(), 0, 0.0, 0, math.nan
 
     end = tcfg.steps
     for step in range(start if plateau.stopped is None else tcfg.steps, tcfg.steps):
@@ -619,14 +620,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
             loss_sum, loss_n = 0.0, 0
         if req.val is not None and ((tcfg.val_every and done % tcfg.val_every == 0) or done == tcfg.steps
                                     or done in ends):
-            model.eval()
-            with torch.no_grad():
-                val = validate(model, req.val, req.device, tcfg.val_batch_size)
-            model.train()
-            score = selection_score(val, tcfg.select_on)
-            improved = best.offer(done, score, val, req.model, model)
-            _log(out, {"step": done, "val": val, "score": score})
-            bar.write(_val_line(done, val, score, tcfg.select_on, best, improved), file=sys.stderr)
+            val = _validation_pass(model, req, tcfg, best, done, bar)
             plateau.offer(done, val)
         if done % tcfg.checkpoint_every == 0 or done == tcfg.steps or done in ends:
             # after the validation of this step, so the state holds the best pass up to and including it
@@ -681,6 +675,22 @@ class _Plateau:
             (a, va), (b, vb) = self.at[-2:]
             self.stopped = {"step": step, "reason": f"val {self.metric} {va:.4f} at step {a:,} -> {vb:.4f} at step "
                                                     f"{b:,} ({vb - va:+.4f}, under the plateau_gain {self.gain})"}
+
+
+def _validation_pass(model, req: TrainRequest, tcfg: TrainConfig, best: "_Best", step: int, bar) -> dict[str, Any]:
+    """Validate ``model`` on ``req.val`` after ``step`` steps: offer it as the best pass, log it to metrics.jsonl
+    and print its line above the progress bar; returns its metrics."""
+    import torch
+
+    model.eval()
+    with torch.no_grad():
+        val = validate(model, req.val, req.device, tcfg.val_batch_size)
+    model.train()
+    score = selection_score(val, tcfg.select_on)
+    improved = best.offer(step, score, val, req.model, model)
+    _log(Path(req.out), {"step": step, "val": val, "score": score})
+    bar.write(_val_line(step, val, score, tcfg.select_on, best, improved), file=sys.stderr)
+    return val
 
 
 def _step(model, opt, sched, tcfg: TrainConfig, device: str, precision: str, obs1, obs2, masks) -> float:
