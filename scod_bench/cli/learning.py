@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
 from scod_bench.core.atomic import check_output_file
 from scod_bench.core.errors import ScodError
 from scod_bench.data.manifest import read_manifest
+from scod_bench.data.split_format import is_split_name
 from scod_bench.models.template import write_template
 from scod_bench.models.tta import VIEW_SETS
 
@@ -101,7 +101,7 @@ def _predict_targets(data: list[Path], out: Path) -> list[tuple[Path, Path]]:
     targets, seen = [], {}
     for d in data:
         split = read_manifest(d).get("split")
-        if not (isinstance(split, str) and re.fullmatch(r"[a-z0-9][a-z0-9-]{0,63}", split)):
+        if not is_split_name(split):
             raise ScodError(f"{d}/manifest.json names its split {str(split)[:80]!r}, not a split name like test-id; "
                             "generate or download the split again")
         if split in seen:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,12 +29,9 @@ from typing import Any
 from scod_bench.core.errors import ScodError
 
 from .manifest import DownloadError, SplitError, read_manifest, safe_member, verify_file
-from .split_format import CARD, DATA_DIR, MANIFEST
+from .split_format import CARD, DATA_DIR, MANIFEST, SPLIT_NAME, VERSION_NAME
 
 PUBLISHED = (MANIFEST, CARD)
-VERSION_NAME = re.compile(r"v[0-9]{1,4}(\+[a-z0-9][a-z0-9-]{0,31})?")
-"""A dataset version as ``generate`` writes it: ``v1``, or a variant such as ``v1+res256``."""
-SPLIT_NAME = re.compile(r"[a-z0-9][a-z0-9-]{0,63}")
 
 
 class PublishError(ScodError):

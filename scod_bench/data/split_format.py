@@ -13,6 +13,7 @@ only, is ``data/manifest.py``. Every module that reads a shard reads it through 
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +22,15 @@ from scod_bench.core.errors import ScodError
 MANIFEST = "manifest.json"
 CARD = "README.md"
 DATA_DIR = "data"
+VERSION_NAME = re.compile(r"v[0-9]{1,4}(\+[a-z0-9][a-z0-9-]{0,31})?")
+"""A dataset version as ``generate`` writes it: ``v1``, or a variant such as ``v1+res256``."""
+SPLIT_NAME = re.compile(r"[a-z0-9][a-z0-9-]{0,63}")
+"""A split's name (``test-id``): the stem of its spec file, its shards and its predictions file."""
+
+
+def is_split_name(name: object) -> bool:
+    """Whether ``name`` is a string of the form ``SPLIT_NAME`` (so safe as a file name stem)."""
+    return isinstance(name, str) and SPLIT_NAME.fullmatch(name) is not None
 
 
 class ShardError(ScodError):

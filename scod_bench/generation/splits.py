@@ -25,6 +25,7 @@ from scod_bench.core.errors import ConfigError
 from scod_bench.core.seeding import derive_seed, rng_for
 from scod_bench.core.spec_paths import RELEASE_FILE, splits_dir  # noqa: F401  (splits_dir: re-exported)
 from scod_bench.core.tuples import OUTCOMES
+from scod_bench.data.split_format import is_split_name
 from scod_bench.sim.randomize import Randomization
 
 from .base_drift import BaseDrift
@@ -126,7 +127,7 @@ def _variant_overrides(base: str, variant: str) -> dict:
 def load_spec(name: str, version: str = "v1") -> SplitSpec:
     """Load and validate ``splits/<version>/<name>.json`` (``version`` may name a variant: ``v1+res256``)."""
     base, variant = parse_version(version)
-    if not (isinstance(name, str) and re.fullmatch(r"[a-z0-9][a-z0-9-]{0,63}", name)):
+    if not is_split_name(name):
         known = ", ".join(list_splits(base)) or "none"
         raise ConfigError(f"split {str(name)[:60]!r} is not a split name (known: {known})")
     path = splits_dir() / base / f"{name}.json"
