@@ -242,6 +242,29 @@ def test_a_refined_variant_starts_from_the_shared_weights_of_its_base_model_and_
         assert torch.allclose(final_logits(refined.eval()(a, b)), final_logits(base.eval()(a, b)), atol=1e-5)
 
 
+def test_fresh_lr_trains_only_the_parts_an_init_did_not_supply_when_lr_is_0(tmp_path, generated_split):
+    torch.manual_seed(3)
+    base = build_model("raft-small-diff", {"iters": 2})
+    torch.save(model_checkpoint("raft-small-diff", base, 0), tmp_path / "base.pt")
+    over = {"steps": 2, "batch_size": 2, "lr": 0.0, "fresh_lr": 1e-2, "weight_decay": 0.0}
+    train(TrainRequest("raft-small-diff-refine", generated_split, tmp_path / "ft", model_overrides={"iters": 2},
+                       train_overrides=over, init=tmp_path / "base.pt"), progress=False)
+    after = torch.load(tmp_path / "ft" / "model.pt", weights_only=True)["state_dict"]
+    before = base.state_dict()
+    assert all(torch.equal(after[k], v) for k, v in before.items())  # every shared weight where it was
+    assert after["refine.net.6.weight"].abs().max() > 0  # the refiner's last layer, zero at the start, moved
+
+
+def test_fresh_lr_without_an_init_that_leaves_parts_fresh_is_refused_before_the_run_folder(tmp_path,
+                                                                                          generated_split):
+    from scod_bench.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="fresh_lr needs --init"):
+        train(TrainRequest("raft-small-diff-refine", generated_split, tmp_path / "ft", model_overrides={"iters": 2},
+                           train_overrides={"steps": 1, "batch_size": 2, "fresh_lr": 1e-3}), progress=False)
+    assert not (tmp_path / "ft").exists()
+
+
 def test_init_refuses_weights_that_do_not_fit_the_model(tmp_path, generated_split):
     from scod_bench.core.errors import ConfigError
 

@@ -72,6 +72,10 @@ class TrainConfig:
     optimizer: str = "adamw"
     """adam | adamw."""
     lr: float = 1e-4
+    fresh_lr: float | None = None
+    """Peak learning rate of the parameters an ``--init`` did not supply (a refined variant's new part, which
+    starts at zero and is all it has to learn), the schedule applied to it as to ``lr``; None: ``lr``. Needs an
+    ``--init`` from the model the variant refines."""
     weight_decay: float = 0.0
     """Applied to weights, not to biases and norm parameters."""
     eps: float = 1e-8
@@ -210,7 +214,7 @@ def same_model(a: str, b: str) -> bool:
 _LOWER = {"steps": 1, "batch_size": 1, "checkpoint_every": 1, "val_every": 0, "log_every": 1, "seed": 0,
           "max_train_tuples": 1, "threads": 1, "val_batch_size": 1, "presence_topk": 1, "cycle_steps": 0,
           "cycle_mult": 1, "weight_decay": 0.0, "plateau_gain": 0.0, "dice_weight": 0.0, "presence_weight": 0.0,
-          "photometric": 0.0, "zoom_out": 0.0, "zoom_prob": 0.0, "lr": 0.0}
+          "photometric": 0.0, "zoom_out": 0.0, "zoom_prob": 0.0, "lr": 0.0, "fresh_lr": 0.0}
 """Smallest value of each numeric TrainConfig field (inclusive; lr 0 keeps the weights); eps and grad_clip must
 be above 0."""
 _POSITIVE = ("eps", "grad_clip")
@@ -286,12 +290,17 @@ class _Batches:
                 torch.stack([it["masks"] for it in items]))
 
 
-def _param_groups(model, weight_decay: float) -> list[dict[str, Any]]:
-    decay, no_decay = [], []
+def _param_groups(model, cfg: TrainConfig, fresh: tuple[str, ...] = ()) -> list[dict[str, Any]]:
+    """Optimiser groups: weights (``weight_decay``) and biases / norm parameters (none), each split into the
+    parameters an ``--init`` supplied (``lr``) and the top-level modules in ``fresh`` (``fresh_lr``)."""
+    groups: dict[tuple[bool, bool], list[Any]] = {(f, d): [] for f in (False, True) for d in (True, False)}
     for name, p in model.named_parameters():
         if p.requires_grad:
-            (no_decay if p.ndim <= 1 else decay).append(p)
-    return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+            is_fresh = cfg.fresh_lr is not None and name.split(".")[0] in fresh
+            groups[(is_fresh, p.ndim > 1)].append(p)
+    return [{"params": ps, "weight_decay": cfg.weight_decay if decay else 0.0,
+             "lr": cfg.fresh_lr if is_fresh else cfg.lr}
+            for (is_fresh, decay), ps in groups.items() if ps or not is_fresh]
 
 
 def _check_restarts(cfg: TrainConfig) -> None:
@@ -325,16 +334,17 @@ def cycle_ends(cfg: TrainConfig) -> list[int]:
     return restart_schedule(cfg).ends(cfg.steps) if cfg.scheduler == "restarts" else []
 
 
-def make_optimizer(model, cfg: TrainConfig):
+def make_optimizer(model, cfg: TrainConfig, fresh: tuple[str, ...] = ()):
+    """(optimizer, scheduler) of ``cfg``; the top-level modules in ``fresh`` learn at ``cfg.fresh_lr``."""
     import torch
 
-    groups = _param_groups(model, cfg.weight_decay)
+    groups = _param_groups(model, cfg, fresh)
     if cfg.optimizer == "adam":
         opt = torch.optim.Adam(groups, lr=cfg.lr, betas=(0.9, 0.999), eps=cfg.eps)
     else:
         opt = torch.optim.AdamW(groups, lr=cfg.lr, eps=cfg.eps)
     if cfg.scheduler == "onecycle":
-        sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.lr, total_steps=cfg.steps + 100, pct_start=0.05,
+        sched = torch.optim.lr_scheduler.OneCycleLR(opt, [g["lr"] for g in groups], total_steps=cfg.steps + 100, pct_start=0.05,
                                                     cycle_momentum=False, anneal_strategy="linear")
     elif cfg.scheduler == "multistep":
         marks = sorted({max(1, int(cfg.steps * f)) for f in (0.5, 0.75, 0.9)})
@@ -556,7 +566,11 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
     precision = step_precision(req.device, tcfg)
     if not model.trainable and req.val is None:
         raise ConfigError(f"{req.model} has no trainable parameters; it is fitted on --val, which is missing")
-    opt, sched = make_optimizer(model, tcfg) if model.trainable else (None, None)
+    fresh = tuple(init_note.get("fresh", ()))
+    if tcfg.fresh_lr is not None and not fresh:
+        raise ConfigError("train config: fresh_lr needs --init with a checkpoint of the model this variant refines "
+                          "(its new parts learn at fresh_lr); drop fresh_lr or pass such an --init")
+    opt, sched = make_optimizer(model, tcfg, fresh) if model.trainable else (None, None)
     start, state = 0, {}
     if req.resume and existing and model.trainable:
         state = _read_state(existing[-1], req.device)
