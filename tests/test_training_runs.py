@@ -130,6 +130,33 @@ def test_the_warm_restart_factor_is_what_the_optimiser_applies(tmp_path, generat
     assert not math.isnan(lrs[-1])
 
 
+def test_a_fine_tune_whose_best_pass_is_step_0_stores_no_weights_for_it_and_resumes_them_from_init(
+        tmp_path, generated_split):
+    from scod_bench.models import build_model
+    from scod_bench.models.checkpoint import model_checkpoint
+
+    torch.manual_seed(5)
+    torch.save(model_checkpoint("diff-unet-small", build_model("diff-unet-small"), 0), tmp_path / "start.pt")
+    over = {"steps": 2, "batch_size": 2, "lr": 0.0, "val_every": 1, "checkpoint_every": 1}  # every pass ties step 0
+    run = tmp_path / "run"
+    req = TrainRequest("diff-unet-small", generated_split, run, val=generated_split, train_overrides=over,
+                       init=tmp_path / "start.pt")
+    train(req, progress=False)
+    path = run / "checkpoints" / "step-0000001.pt"
+    state = torch.load(path, weights_only=True)
+    assert state["best"]["step"] == 0 and state["best"]["state_dict"] is None and state["best"]["weights_of"] == "init"
+
+    # weights that moved since step 0: the resumed best pass must come from --init, not from the state's own
+    state["state_dict"] = {k: v + 1 if v.is_floating_point() else v for k, v in state["state_dict"].items()}
+    torch.save(state, path)
+    (run / "checkpoints" / "step-0000002.pt").unlink()
+    train(TrainRequest(**{**req.__dict__, "resume": True}), progress=False)
+    selected = torch.load(run / "model.pt", weights_only=True)
+    start = torch.load(tmp_path / "start.pt", weights_only=True)["state_dict"]
+    assert json.loads((run / "run.json").read_text())["selected"]["step"] == 0
+    assert all(torch.equal(selected["state_dict"][k], v) for k, v in start.items())
+
+
 def test_a_state_saved_at_its_best_pass_holds_the_weights_once_and_resumes_to_the_same_model(tmp_path,
                                                                                               generated_split):
     over = {**RESTARTS, "checkpoint_every": 1000}  # states at the cycle ends 2 and 6, each validated

@@ -572,6 +572,9 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
                           "(its new parts learn at fresh_lr); drop fresh_lr or pass such an --init")
     opt, sched = make_optimizer(model, tcfg, fresh) if model.trainable else (None, None)
     start, state = 0, {}
+    # a fine-tune's step-0 weights: its best pass while that is step 0, restored from --init, not stored again
+    initial = ({k: v.detach().clone() for k, v in model.state_dict().items()}
+               if req.init is not None and model.trainable else None)
     if req.resume and existing and model.trainable:
         state = _read_state(existing[-1], req.device)
         try:
@@ -595,7 +598,7 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
     if not model.trainable:
         return _fit_untrainable(req, model, out)
     _trim_log(out, start if start else -1)  # lines past the state resumed from (all when there is no state yet)
-    best = _Best.resume(out, start, state, req.model, model)
+    best = _Best.resume(out, start, state, req.model, model, initial)
     ends = cycle_ends(tcfg)
     plateau = _Plateau(tcfg, ends, history)
     augment = tcfg.augment()
@@ -735,36 +738,44 @@ class _Best:
     """The best validation pass so far, kept as RUN_DIR/best.pt (weights, step, val metrics, score)."""
 
     def __init__(self, out: Path, step: int | None = None, score: float | None = None,
-                 val: dict[str, Any] | None = None, weights: dict[str, Any] | None = None):
+                 val: dict[str, Any] | None = None, weights: dict[str, Any] | None = None,
+                 initial: dict[str, Any] | None = None):
         self.path, self.step, self.score, self.val, self.weights = out / "best.pt", step, score, val, weights
+        self.initial = initial  # a fine-tune's step-0 weights (what --init loads), None otherwise
 
     @classmethod
-    def resume(cls, out: Path, step: int, state: dict[str, Any], name: str, model) -> "_Best":
+    def resume(cls, out: Path, step: int, state: dict[str, Any], name: str, model,
+               initial: dict[str, Any] | None = None) -> "_Best":
         """The best pass of a resumed run up to ``step`` (a later one is made again, identically): the one the
         training state holds (then best.pt is written from it: a run folder needs no best.pt to resume), else
-        best.pt if it is not past ``step``."""
+        best.pt if it is not past ``step``. ``initial``: a fine-tune's step-0 weights."""
         kept = state.get("best")
         if isinstance(kept, dict):
             weights = kept["state_dict"]
-            if weights is None:  # the best pass is the state's own step: its weights are the state's
+            if weights is None and kept.get("weights_of") == "init":  # step 0 of a fine-tune: --init's weights
+                if initial is None or int(kept["step"]) != 0:
+                    raise ScodError(f"the training state of step {state['step']:,} in {out / 'checkpoints'} keeps "
+                                    "its best pass as the --init weights; resume with the run's --init")
+                weights = initial
+            elif weights is None:  # the best pass is the state's own step: its weights are the state's
                 if int(kept["step"]) != int(state["step"]):
                     raise ScodError(f"the training state of step {state['step']:,} in {out / 'checkpoints'} "
                                     f"names best pass {kept['step']:,} without its weights; delete it to resume "
                                     "from the one before, or choose another --out")
                 weights = state["state_dict"]
-            best = cls(out, int(kept["step"]), float(kept["score"]), kept["val"], weights)
+            best = cls(out, int(kept["step"]), float(kept["score"]), kept["val"], weights, initial)
             save_atomic({"format": CHECKPOINT_FORMAT, "model": name, "model_config": dataclasses.asdict(model.cfg),
                          "state_dict": best.weights, "step": best.step, "val": best.val, "score": best.score},
                         best.path)
             return best
         path = out / "best.pt"
         if not path.exists():
-            return cls(out)
+            return cls(out, initial=initial)
         ckpt = load_checkpoint(path)
         if ckpt["step"] > step:
             path.unlink()
-            return cls(out)
-        return cls(out, ckpt["step"], ckpt["score"], ckpt.get("val"), ckpt["state_dict"])
+            return cls(out, initial=initial)
+        return cls(out, ckpt["step"], ckpt["score"], ckpt.get("val"), ckpt["state_dict"], initial)
 
     def offer(self, step: int, score: float, val: dict[str, Any], name: str, model) -> bool:
         """Keep ``model`` if ``score`` beats the best so far (ties keep the earlier step)."""
@@ -778,11 +789,16 @@ class _Best:
     def record(self, step: int) -> dict[str, Any]:
         """``{"best": {step, score, val, state_dict}}`` for the training state of ``step`` ({} before the first
         pass); ``state_dict`` is None when the best pass is ``step`` itself, whose weights the state holds anyway
-        (a state file of a run at its best pass holds the weights once)."""
+        (a state file of a run at its best pass holds the weights once), or step 0 of a fine-tune
+        (``weights_of: "init"``: the resumed run reloads them from its --init)."""
         if self.step is None:
             return {}
-        weights = None if self.step == step else self.weights
-        return {"best": {"step": self.step, "score": self.score, "val": self.val, "state_dict": weights}}
+        rec = {"step": self.step, "score": self.score, "val": self.val, "state_dict": self.weights}
+        if self.step == step:
+            rec["state_dict"] = None
+        elif self.step == 0 and self.initial is not None:
+            rec.update(state_dict=None, weights_of="init")
+        return {"best": rec}
 
 
 def _val_line(step: int, val: dict[str, Any], score: float, select_on: str, best: _Best, improved: bool) -> str:
