@@ -10,7 +10,7 @@ import pytest
 import torch
 from killing import kill_when_exists
 
-from scod_bench.core.errors import ConfigError
+from scod_bench.core.errors import ConfigError, ScodError
 from scod_bench.models.diff_unet import DiffUNet
 from scod_bench.models.schedules import Restarts
 from scod_bench.models.train import TrainRequest, make_train_config, train
@@ -128,6 +128,22 @@ def test_the_warm_restart_factor_is_what_the_optimiser_applies(tmp_path, generat
     sched = Restarts(2, 2)
     assert lrs == pytest.approx([1e-3 * sched.factor(1), 1e-3 * sched.factor(2)])  # logged after each step
     assert not math.isnan(lrs[-1])
+
+
+def test_a_run_recorded_before_a_train_field_existed_resumes_while_that_field_keeps_its_default(tmp_path,
+                                                                                                generated_split):
+    run = tmp_path / "run"
+    req = TrainRequest("diff-unet-small", generated_split, run, train_overrides=RESTARTS)
+    train(req, progress=False)
+    record = json.loads((run / "run.json").read_text())
+    del record["train"]["fresh_lr"]  # as a run.json written before fresh_lr was a field reads
+    (run / "run.json").write_text(json.dumps(record))
+    with pytest.raises(ScodError, match="started with another train"):  # the other fields still count
+        train(TrainRequest(**{**req.__dict__, "resume": True, "train_overrides": {**RESTARTS, "lr": 5e-3}}),
+              progress=False)
+    (run / "checkpoints" / "step-0000006.pt").unlink()
+    train(TrainRequest(**{**req.__dict__, "resume": True}), progress=False)
+    assert json.loads((run / "run.json").read_text())["train"]["fresh_lr"] is None
 
 
 def test_a_fine_tune_whose_best_pass_is_step_0_stores_no_weights_for_it_and_resumes_them_from_init(

@@ -447,6 +447,10 @@ def _check_resumable(out: Path, record: dict[str, Any]) -> None:
         raise ScodError(f"{out / 'run.json'} is unreadable ({exc}); choose another --out") from None
     if not isinstance(old, dict):
         raise ScodError(f"{out / 'run.json'} is not a run record; choose another --out")
+    if isinstance(old.get("train"), dict):  # a field added since the run started: its default is the old behaviour
+        added = {f.name: f.default for f in dataclasses.fields(TrainConfig)
+                 if f.name not in old["train"] and f.default is not dataclasses.MISSING}
+        old = dict(old, train={**added, **old["train"]})
     now = _resume_key(json.loads(json.dumps(record)))  # tuples are JSON lists on disk
     then = _resume_key({k: old.get(k) for k in record if k in old or "data_id" not in old})
     if then != now:
