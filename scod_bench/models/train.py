@@ -298,6 +298,8 @@ def _param_groups(model, cfg: TrainConfig, fresh: tuple[str, ...] = ()) -> list[
         if p.requires_grad:
             is_fresh = cfg.fresh_lr is not None and name.split(".")[0] in fresh
             groups[(is_fresh, p.ndim > 1)].append(p)
+    # The two groups of supplied parameters are always present, even empty: a run without fresh parameters keeps
+    # the two-group layout that the optimiser states of runs recorded before fresh_lr existed have, so they resume.
     return [{"params": ps, "weight_decay": cfg.weight_decay if decay else 0.0,
              "lr": cfg.fresh_lr if is_fresh else cfg.lr}
             for (is_fresh, decay), ps in groups.items() if ps or not is_fresh]
@@ -344,8 +346,8 @@ def make_optimizer(model, cfg: TrainConfig, fresh: tuple[str, ...] = ()):
     else:
         opt = torch.optim.AdamW(groups, lr=cfg.lr, eps=cfg.eps)
     if cfg.scheduler == "onecycle":
-        sched = torch.optim.lr_scheduler.OneCycleLR(opt, [g["lr"] for g in groups], total_steps=cfg.steps + 100, pct_start=0.05,
-                                                    cycle_momentum=False, anneal_strategy="linear")
+        sched = torch.optim.lr_scheduler.OneCycleLR(opt, [g["lr"] for g in groups], total_steps=cfg.steps + 100,
+                                                    pct_start=0.05, cycle_momentum=False, anneal_strategy="linear")
     elif cfg.scheduler == "multistep":
         marks = sorted({max(1, int(cfg.steps * f)) for f in (0.5, 0.75, 0.9)})
         sched = torch.optim.lr_scheduler.MultiStepLR(opt, marks, gamma=0.5)
