@@ -1,10 +1,13 @@
 """The reference runs in progress kept in the repository (``baselines/runs/<run>/``) follow the convention of
 ``baselines/runs/README.md``: one state file each, small enough to commit, of the run its record, its config and
-its entry name."""
+its entry name. A state over the limit as it is (one with a copy of an earlier best pass) is committed
+xz-compressed (``step-NNNNNNN.pt.xz``; ``xz -d`` restores the file ``--resume`` reads)."""
 
 from __future__ import annotations
 
+import io
 import json
+import lzma
 from pathlib import Path
 
 import pytest
@@ -12,15 +15,30 @@ import torch
 
 REPO = Path(__file__).resolve().parents[1]
 RUNS = REPO / "baselines" / "runs"
-STATES = sorted(RUNS.glob("*/checkpoints/step-*.pt"))
+STATES = sorted(p for p in RUNS.glob("*/checkpoints/step-*") if p.name.endswith((".pt", ".pt.xz")))
 STATE_LIMIT = 15 * 1000 ** 2  # bytes: every committed version stays in the history
+
+
+def _step(state: Path) -> int:
+    return int(state.name.split(".")[0].split("-")[1])
+
+
+def _load(state: Path) -> dict:
+    data = state.read_bytes()
+    return torch.load(io.BytesIO(lzma.decompress(data) if state.suffix == ".xz" else data), map_location="cpu",
+                      weights_only=True)
 
 
 def test_a_run_in_progress_keeps_one_state_file_of_at_most_15_mb():
     for folder in sorted(RUNS.glob("*/checkpoints")):
         files = sorted(folder.iterdir())
-        assert [f.name for f in files if f.suffix == ".pt"] == [files[0].name] and len(files) == 1, folder
+        assert len(files) == 1 and files[0] in STATES, folder
         assert files[0].stat().st_size <= STATE_LIMIT, f"{files[0]}: {files[0].stat().st_size:,} bytes"
+
+
+def test_a_state_is_compressed_only_where_it_is_over_the_limit_as_it_is():
+    for state in (s for s in STATES if s.suffix == ".xz"):
+        assert len(lzma.decompress(state.read_bytes())) > STATE_LIMIT, f"{state}: commit it as {state.stem}"
 
 
 @pytest.mark.parametrize("state", STATES, ids=[s.parent.parent.name for s in STATES])
@@ -28,8 +46,8 @@ def test_a_committed_state_is_of_the_run_its_record_and_config_describe(state):
     run = state.parent.parent
     record = json.loads((run / "run.json").read_text())
     config = json.loads((REPO / "baselines" / "configs" / f"{run.name}.json").read_text())
-    kept = torch.load(state, map_location="cpu", weights_only=True)
-    assert kept["step"] == int(state.stem.split("-")[1]) < record["train"]["steps"]
+    kept = _load(state)
+    assert kept["step"] == _step(state) < record["train"]["steps"]
     assert kept["model"] == record["model"] == config["model_name"]
     assert {k: record["model_config"][k] for k in config["model"]} == config["model"]
     assert {k: record["train"][k] for k in config["train"]} == config["train"]
@@ -37,7 +55,7 @@ def test_a_committed_state_is_of_the_run_its_record_and_config_describe(state):
 
 @pytest.mark.parametrize("state", STATES, ids=[s.parent.parent.name for s in STATES])
 def test_the_runs_readme_names_the_step_of_each_committed_state(state):
-    step = int(state.stem.split("-")[1])
+    step = _step(state)
     heading = next(ln for ln in (RUNS / "README.md").read_text().splitlines()
                    if ln.startswith(f"## `{state.parent.parent.name}`"))
     assert f"state at step {step:,} committed" in heading
