@@ -15,7 +15,7 @@ demo: setup
 
 test: setup
 	@mkdir -p -m 700 $(XDG_RUNTIME_DIR)
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n 2 --dist loadfile tests
 
 bench: setup
 	@mkdir -p -m 700 $(XDG_RUNTIME_DIR)

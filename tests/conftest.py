@@ -46,33 +46,53 @@ def generated_split(generated_root):
 
 
 # --- the emulated-CPU run of tests/test_portability.py -----------------------------------------
-# Minutes of emulation on one core: started as soon as the suite is collected, in a thread of its
-# own (a qemu-x86_64 subprocess), so the rest of the suite runs beside it; the test waits for it.
+# Minutes of emulation on one core (a qemu-x86_64 subprocess). In one process (plain `pytest`) it is
+# started in a thread of its own as soon as the suite is collected, so the rest of the suite runs
+# beside it, and the test waits for it. Under pytest-xdist (`make test` runs `-n 2`) every worker
+# collects the suite, so none starts it early: the test moves to the front of the collection, the
+# worker that draws it runs the emulation, and the other worker runs the rest meanwhile.
 NEHALEM_TEST = "test_portability.py::test_an_emulated_nehalem_cpu_makes_the_rows_of_the_release"
 NEHALEM_ROWS = [2, 5]
 """test-id rows the emulated CPU makes (moved: the arm pushes objects)."""
 
 
-def pytest_collection_finish(session):
-    import shutil
-    from concurrent.futures import ThreadPoolExecutor
+def _xdist_worker() -> bool:
+    return bool(os.environ.get("PYTEST_XDIST_WORKER"))
 
-    if not any(item.nodeid.endswith(NEHALEM_TEST) for item in session.items) or shutil.which("qemu-x86_64") is None:
-        session.config._scod_nehalem = None
-        return
+
+def _start_nehalem_run():
+    """(Future of the emulated-CPU run's result, its rows), the run started in a thread of its own."""
+    from concurrent.futures import ThreadPoolExecutor
+    from pathlib import Path
+
     from bench_scripts import load_bench
 
     portability = load_bench("cpu_portability")
     work = tempfile.mkdtemp(prefix="scod-nehalem-")
     pool = ThreadPoolExecutor(max_workers=1)
-    from pathlib import Path
-
-    rows = NEHALEM_ROWS
-    session.config._scod_nehalem = (pool.submit(portability.run_config, "nehalem", "test-id", rows, Path(work)), rows)
+    future = pool.submit(portability.run_config, "nehalem", "test-id", NEHALEM_ROWS, Path(work))
     pool.shutdown(wait=False)
+    return future, NEHALEM_ROWS
+
+
+def pytest_collection_modifyitems(session, config, items):
+    if _xdist_worker():  # the same order in every worker: the longest test is drawn first
+        items.sort(key=lambda item: not item.nodeid.endswith(NEHALEM_TEST))
+
+
+def pytest_collection_finish(session):
+    import shutil
+
+    if not any(item.nodeid.endswith(NEHALEM_TEST) for item in session.items) or shutil.which("qemu-x86_64") is None:
+        session.config._scod_nehalem = None
+    elif _xdist_worker():
+        session.config._scod_nehalem = _start_nehalem_run  # started by the worker that runs the test
+    else:
+        session.config._scod_nehalem = _start_nehalem_run()
 
 
 @pytest.fixture(scope="session")
 def nehalem_run(request):
     """(Future of the emulated-CPU run's result, its rows), or None where qemu-x86_64 is missing."""
-    return getattr(request.config, "_scod_nehalem", None)
+    run = getattr(request.config, "_scod_nehalem", None)
+    return run() if callable(run) else run
