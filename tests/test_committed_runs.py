@@ -1,7 +1,7 @@
 """The reference runs in progress kept in the repository (``baselines/runs/<run>/``) follow the convention of
 ``baselines/runs/README.md``: one state file each, small enough to commit, of the run its record, its config and
 its entry name. A state over the limit as it is (one with a copy of an earlier best pass) is committed
-xz-compressed (``step-NNNNNNN.pt.xz``; ``xz -d`` restores the file ``--resume`` reads)."""
+xz-compressed (``step-NNNNNNN.pt.xz``, which ``--resume`` reads as it is)."""
 
 from __future__ import annotations
 
@@ -13,14 +13,12 @@ from pathlib import Path
 import pytest
 import torch
 
+from scod_bench.models.train import last_checkpoint_step, state_step
+
 REPO = Path(__file__).resolve().parents[1]
 RUNS = REPO / "baselines" / "runs"
 STATES = sorted(p for p in RUNS.glob("*/checkpoints/step-*") if p.name.endswith((".pt", ".pt.xz")))
 STATE_LIMIT = 15 * 1000 ** 2  # bytes: every committed version stays in the history
-
-
-def _step(state: Path) -> int:
-    return int(state.name.split(".")[0].split("-")[1])
 
 
 def _load(state: Path) -> dict:
@@ -47,7 +45,7 @@ def test_a_committed_state_is_of_the_run_its_record_and_config_describe(state):
     record = json.loads((run / "run.json").read_text())
     config = json.loads((REPO / "baselines" / "configs" / f"{run.name}.json").read_text())
     kept = _load(state)
-    assert kept["step"] == _step(state) < record["train"]["steps"]
+    assert kept["step"] == state_step(state) == last_checkpoint_step(run) < record["train"]["steps"]
     assert kept["model"] == record["model"] == config["model_name"]
     assert {k: record["model_config"][k] for k in config["model"]} == config["model"]
     assert {k: record["train"][k] for k in config["train"]} == config["train"]
@@ -55,7 +53,7 @@ def test_a_committed_state_is_of_the_run_its_record_and_config_describe(state):
 
 @pytest.mark.parametrize("state", STATES, ids=[s.parent.parent.name for s in STATES])
 def test_the_runs_readme_names_the_step_of_each_committed_state(state):
-    step = _step(state)
+    step = state_step(state)
     heading = next(ln for ln in (RUNS / "README.md").read_text().splitlines()
                    if ln.startswith(f"## `{state.parent.parent.name}`"))
     assert f"state at step {step:,} committed" in heading

@@ -2,6 +2,7 @@
 nothing written, nothing deleted, nothing left under a temporary name (docs/security.md)."""
 
 import json
+import lzma
 import os
 import shutil
 import subprocess
@@ -94,7 +95,8 @@ def test_a_failed_first_attempt_leaves_no_run_that_refuses_the_corrected_one(tmp
     assert r.returncode == 0, r.stderr
 
 
-@pytest.mark.parametrize("damage", ["truncated", "empty", "foreign", "garbage-run", "garbage-metrics"])
+@pytest.mark.parametrize("damage", ["truncated", "empty", "foreign", "truncated-xz", "garbage-run",
+                                    "garbage-metrics"])
 def test_resume_of_a_damaged_run_is_one_line(tmp_path, generated_split, damage):
     out = tmp_path / "run"
     cfg = _config(tmp_path, checkpoint_every=1, steps=3)
@@ -107,13 +109,18 @@ def test_resume_of_a_damaged_run_is_one_line(tmp_path, generated_split, damage):
         last.write_bytes(b"")
     elif damage == "foreign":
         torch.save({"hello": "world"}, last)
+    elif damage == "truncated-xz":
+        last.with_name(f"{last.name}.xz").write_bytes(lzma.compress(last.read_bytes())[:-100])
+        last.unlink()
     elif damage == "garbage-run":
         (out / "run.json").write_text("{nope")
     else:
         (out / "metrics.jsonl").write_text('{"step": 1}\n[1, 2]\n')
     one_line(cli("train", "--model", "diff-unet-small", "--config", cfg, "--data", generated_split, "--out", out,
                  "--quiet", "--resume"), {"truncated": "cannot be loaded", "empty": "cannot be loaded",
-                                          "foreign": "not a training state", "garbage-run": "unreadable",
+                                          "foreign": "not a training state",
+                                          "truncated-xz": "step-0000003.pt.xz cannot be loaded",
+                                          "garbage-run": "unreadable",
                                           "garbage-metrics": "line 2 is not a metrics record"}[damage])
 
 

@@ -1,6 +1,7 @@
 """Long training runs: the warm-restart schedule, its plateau rule, and a run resumed from a fresh clone."""
 
 import json
+import lzma
 import math
 import shutil
 import subprocess
@@ -72,7 +73,8 @@ def _git(*args, cwd):
                         "GIT_COMMITTER_EMAIL": "t@t", "PATH": "/usr/bin:/bin"})
 
 
-def test_a_run_committed_mid_way_resumes_in_a_fresh_clone_as_if_never_stopped(tmp_path, generated_split):
+@pytest.mark.parametrize("compressed", [False, True], ids=["plain", "xz"])
+def test_a_run_committed_mid_way_resumes_in_a_fresh_clone_as_if_never_stopped(tmp_path, generated_split, compressed):
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps({"model": {"width": 8}, "train": RESTARTS}))
     here = _copy_split(generated_split, tmp_path / "machine-a" / "data")
@@ -89,7 +91,10 @@ def test_a_run_committed_mid_way_resumes_in_a_fresh_clone_as_if_never_stopped(tm
     last = sorted((run / "checkpoints").glob("step-*.pt"))[-1]
     for f in (run / "run.json", run / "metrics.jsonl"):
         shutil.copy(f, kept / f.name)
-    shutil.copy(last, kept / "checkpoints" / last.name)
+    if compressed:  # as a state over the size limit is committed, and --resume reads it so
+        (kept / "checkpoints" / f"{last.name}.xz").write_bytes(lzma.compress(last.read_bytes(), preset=9))
+    else:
+        shutil.copy(last, kept / "checkpoints" / last.name)
     assert not (kept / "best.pt").exists() and int(last.stem.split("-")[1]) >= 3
     _git("init", "-q", cwd=repo)
     _git("add", "-A", "-f", cwd=repo)

@@ -7,7 +7,9 @@ Run directory::
                                       cycle end (last 2 kept): weights, optimiser, scheduler, step and the
                                       best validation pass so far ("best": step, score, val, weights; the
                                       weights None when that pass is this step), so that run.json,
-                                      metrics.jsonl and this one file resume the run
+                                      metrics.jsonl and this one file resume the run; ``--resume`` also
+                                      reads it xz-compressed (``step-NNNNNNN.pt.xz``), as a run in progress
+                                      is committed when its state holds a copy of the best weights
     RUN_DIR/best.pt                   the weights of the best validation pass so far (``select_on``), with
                                       its "val" metrics and "score"
     RUN_DIR/last.pt                   the last step's weights
@@ -17,8 +19,9 @@ Run directory::
                                       {"step", "val": {metric: value}, "score"} lines
 
 ``run.json`` names its splits by content too (``data_id``, ``val_id``: ``split_identity``), so a run folder
-copied into a fresh clone resumes with the same splits read from other folders. It also records the precision the step ran in (``precision``) and, once the run ends, the
-selected step (``selected``: step, the ``select_on`` rule, its score).
+copied into a fresh clone resumes with the same splits read from other folders. It also records the
+precision the step ran in (``precision``) and, once the run ends, the selected step (``selected``: step, the
+``select_on`` rule, its score).
 
 Checkpoints are plain dicts of tensors and primitives, loaded with
 ``torch.load(..., weights_only=True)``. Batches are a pure function of
@@ -30,7 +33,9 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
+import lzma
 import math
 import os
 import shutil
@@ -461,14 +466,33 @@ def _check_resumable(out: Path, record: dict[str, Any]) -> None:
                         "config and data (or choose another --out)")
 
 
+STATE_SUFFIXES = (".pt", ".pt.xz")  # a training state as the trainer writes it, and as a run in progress is committed
+
+
+def state_step(path: Path) -> int | None:
+    """The step a training state file is named for (``step-NNNNNNN.pt`` or ``.pt.xz``), None for any other name."""
+    name = Path(path).name
+    for suffix in STATE_SUFFIXES:
+        number = name.removeprefix("step-").removesuffix(suffix)
+        if name.startswith("step-") and name.endswith(suffix) and number.isdigit() and number.isascii():
+            return int(number)
+    return None
+
+
 def _checkpoints(out: Path) -> list[Path]:
-    return sorted((out / "checkpoints").glob("step-*.pt"))
+    """The run's training states, oldest first; of a step held both plain and compressed, the plain file."""
+    states: dict[int, Path] = {}
+    for path in (out / "checkpoints").glob("step-*"):
+        step = state_step(path)
+        if step is not None and path.is_file() and (step not in states or not path.name.endswith(".xz")):
+            states[step] = path
+    return [states[k] for k in sorted(states)]
 
 
 def last_checkpoint_step(out: Path) -> int | None:
     """The step of the run's last full checkpoint (what ``--resume`` continues from), None if none yet."""
     last = _checkpoints(Path(out))[-1:]
-    return int(last[0].stem.split("-")[1]) if last else None
+    return state_step(last[0]) if last else None
 
 
 def _log(out: Path, rec: dict[str, Any]) -> None:
@@ -489,13 +513,14 @@ def _check_out(out: Path, req: TrainRequest) -> None:
 
 
 def _read_state(path: Path, device: str) -> dict[str, Any]:
-    """A training state file (``checkpoints/step-N.pt``); ScodError naming it when it cannot be one."""
+    """A training state file (``checkpoints/step-N.pt``, or ``.pt.xz``); ScodError naming it when it cannot be one."""
     import torch
 
     try:
+        source = io.BytesIO(lzma.decompress(path.read_bytes())) if path.name.endswith(".xz") else path
         with warnings.catch_warnings():  # torch warns on stderr about a foreign pickle before it refuses it
             warnings.simplefilter("ignore")
-            state = torch.load(path, map_location=device, weights_only=True)
+            state = torch.load(source, map_location=device, weights_only=True)
     except Exception as exc:  # truncated, empty, foreign or pickled-code files
         raise ScodError(f"{path} cannot be loaded as a training state ({type(exc).__name__}); delete it to resume "
                         "from the one before, or choose another --out") from None
