@@ -17,7 +17,7 @@ from scod_bench.models.train import last_checkpoint_step, state_step
 
 REPO = Path(__file__).resolve().parents[1]
 RUNS = REPO / "baselines" / "runs"
-STATES = sorted(p for p in RUNS.glob("*/checkpoints/step-*") if p.name.endswith((".pt", ".pt.xz")))
+STATES = sorted(p for p in RUNS.glob("*/checkpoints/step-*") if state_step(p) is not None)
 STATE_LIMIT = 15 * 1000 ** 2  # bytes: every committed version stays in the history
 
 

@@ -38,6 +38,7 @@ import json
 import lzma
 import math
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -466,17 +467,13 @@ def _check_resumable(out: Path, record: dict[str, Any]) -> None:
                         "config and data (or choose another --out)")
 
 
-STATE_SUFFIXES = (".pt", ".pt.xz")  # a training state as the trainer writes it, and as a run in progress is committed
+_STATE_NAME = re.compile(r"step-([0-9]+)\.pt(\.xz)?")  # as the trainer writes it, or committed xz-compressed
 
 
 def state_step(path: Path) -> int | None:
     """The step a training state file is named for (``step-NNNNNNN.pt`` or ``.pt.xz``), None for any other name."""
-    name = Path(path).name
-    for suffix in STATE_SUFFIXES:
-        number = name.removeprefix("step-").removesuffix(suffix)
-        if name.startswith("step-") and name.endswith(suffix) and number.isdigit() and number.isascii():
-            return int(number)
-    return None
+    match = _STATE_NAME.fullmatch(Path(path).name)
+    return int(match[1]) if match else None
 
 
 def _checkpoints(out: Path) -> list[Path]:
