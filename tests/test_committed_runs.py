@@ -1,7 +1,8 @@
 """The reference runs in progress kept in the repository (``baselines/runs/<run>/``) follow the convention of
 ``baselines/runs/README.md``: one state file each, small enough to commit, of the run its record, its config and
 its entry name. A state over the limit as it is (one with a copy of an earlier best pass) is committed
-xz-compressed (``step-NNNNNNN.pt.xz``, which ``--resume`` reads as it is)."""
+xz-compressed (``step-NNNNNNN.pt.xz``, which ``--resume`` reads as it is). A run that has ended but is not yet
+scored on the full test splits keeps its result, ``model.pt``, in place of a state."""
 
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ from scod_bench.models.train import last_checkpoint_step, state_step
 REPO = Path(__file__).resolve().parents[1]
 RUNS = REPO / "baselines" / "runs"
 STATES = sorted(p for p in RUNS.glob("*/checkpoints/step-*") if state_step(p) is not None)
+FINISHED = sorted(p.parent for p in RUNS.glob("*/model.pt"))
+"""Runs that have ended, their weights not yet shipped to ``baselines/checkpoints/``."""
 STATE_LIMIT = 15 * 1000 ** 2  # bytes: every committed version stays in the history
 
 
@@ -57,3 +60,22 @@ def test_the_runs_readme_names_the_step_of_each_committed_state(state):
     heading = next(ln for ln in (RUNS / "README.md").read_text().splitlines()
                    if ln.startswith(f"## `{state.parent.parent.name}`"))
     assert f"state at step {step:,} committed" in heading
+
+
+@pytest.mark.parametrize("run", FINISHED, ids=[r.name for r in FINISHED])
+def test_a_finished_run_not_yet_shipped_keeps_the_weights_its_record_selects_and_no_state(run):
+    record = json.loads((run / "run.json").read_text())
+    kept = torch.load(run / "model.pt", map_location="cpu", weights_only=True)
+    assert not (run / "checkpoints").exists()
+    assert (run / "model.pt").stat().st_size <= STATE_LIMIT
+    assert kept["model"] == record["model"] and kept["step"] == record["selected"]["step"]
+    passes = {rec["step"]: rec for rec in map(json.loads, (run / "metrics.jsonl").read_text().splitlines())
+              if "val" in rec}
+    assert passes[kept["step"]]["score"] == pytest.approx(record["selected"]["score"])
+    assert not (REPO / "baselines" / "checkpoints" / f"{run.name}.pt").exists()
+
+
+@pytest.mark.parametrize("run", FINISHED, ids=[r.name for r in FINISHED])
+def test_the_runs_readme_says_a_finished_run_awaits_its_scoring(run):
+    heading = next(ln for ln in (RUNS / "README.md").read_text().splitlines() if ln.startswith(f"## `{run.name}`"))
+    assert "finished" in heading and "not yet scored" in heading
