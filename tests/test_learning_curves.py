@@ -66,4 +66,4 @@ def test_a_validation_pass_records_each_size_bin_and_the_curves_draw_one(tmp_pat
         assert (value is None) == (not in_bin.any()) and (value is None or 0.0 <= value <= 1.0)
     filled = next(b for b in SIZE_BIN_NAMES if val[0][f"movable_iou_{b}"] is not None)
     svg = draw([read_run(tmp_path / "run")], tmp_path / "bin.svg", metric=f"movable_iou_{filled}").read_text()
-    assert f"moved objects {filled.replace('-', '–')} of the image" in svg
+    assert f"movable IoU, {filled.replace('-', '–')} objects" in svg

@@ -21,7 +21,7 @@ from scod_bench.evaluation.evaluate import SIZE_BIN_NAMES
 METRIC_NAMES = {"movable_iou": "movable IoU", "balanced_accuracy": "balanced accuracy",
                 "immovable_accuracy": "immovable accuracy", "free_space_accuracy": "free-space accuracy",
                 "score": "selection score",
-                **{f"movable_iou_{b}": f"movable IoU, moved objects {b.replace('-', '–')} of the image"
+                **{f"movable_iou_{b}": f"movable IoU, {b.replace('-', '–')} objects"
                    for b in SIZE_BIN_NAMES}}
 METRICS = tuple(METRIC_NAMES)
 """What the validation panel can show: an evaluator metric, a size bin's movable IoU (``movable_iou_0-1%``, ...;
