@@ -457,12 +457,12 @@ def test_an_interrupted_training_names_its_last_checkpoint_and_the_resume_hint(t
     import signal
     import time
 
-    # 48 steps: the interrupt lands while it runs even when a loaded machine starves this poll for seconds
-    cfg, out = _config(tmp_path, steps=48), tmp_path / "run"
+    # 120 steps, and the poll waits for any state file (the trainer keeps the last two, so step 2's is gone by
+    # step 6): the interrupt lands while it runs even when a loaded machine starves this poll for seconds
+    cfg, out = _config(tmp_path, steps=120), tmp_path / "run"
     proc = subprocess.Popen(_train_cmd(generated_split, out, cfg), stderr=subprocess.PIPE, text=True)
-    target = out / "checkpoints" / "step-0000002.pt"
     deadline = time.time() + 300
-    while not target.exists() and proc.poll() is None and time.time() < deadline:
+    while not any((out / "checkpoints").glob("step-*.pt")) and proc.poll() is None and time.time() < deadline:
         time.sleep(0.02)
     os.kill(proc.pid, signal.SIGINT)
     err = proc.communicate(timeout=120)[1]
