@@ -460,7 +460,9 @@ def test_an_interrupted_training_names_its_last_checkpoint_and_the_resume_hint(t
     # 120 steps, and the poll waits for any state file (the trainer keeps the last two, so step 2's is gone by
     # step 6): the interrupt lands while it runs even when a loaded machine starves this poll for seconds
     cfg, out = _config(tmp_path, steps=120), tmp_path / "run"
-    proc = subprocess.Popen(_train_cmd(generated_split, out, cfg), stderr=subprocess.PIPE, text=True)
+    # a pytest-xdist worker may run with SIGINT ignored, which a child inherits: give the trainer the default
+    proc = subprocess.Popen(_train_cmd(generated_split, out, cfg), stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 300
     while not any((out / "checkpoints").glob("step-*.pt")) and proc.poll() is None and time.time() < deadline:
         time.sleep(0.02)
