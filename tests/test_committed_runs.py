@@ -30,6 +30,11 @@ def _load(state: Path) -> dict:
                       weights_only=True)
 
 
+def _heading(run: str) -> str:
+    """The heading of ``run``'s section in baselines/runs/README.md."""
+    return next(ln for ln in (RUNS / "README.md").read_text().splitlines() if ln.startswith(f"## `{run}`"))
+
+
 def test_a_run_in_progress_keeps_one_state_file_of_at_most_15_mb():
     for folder in sorted(RUNS.glob("*/checkpoints")):
         files = sorted(folder.iterdir())
@@ -57,9 +62,7 @@ def test_a_committed_state_is_of_the_run_its_record_and_config_describe(state):
 @pytest.mark.parametrize("state", STATES, ids=[s.parent.parent.name for s in STATES])
 def test_the_runs_readme_names_the_step_of_each_committed_state(state):
     step = state_step(state)
-    heading = next(ln for ln in (RUNS / "README.md").read_text().splitlines()
-                   if ln.startswith(f"## `{state.parent.parent.name}`"))
-    assert f"state at step {step:,} committed" in heading
+    assert f"state at step {step:,} committed" in _heading(state.parent.parent.name)
 
 
 @pytest.mark.parametrize("run", FINISHED, ids=[r.name for r in FINISHED])
@@ -77,5 +80,5 @@ def test_a_finished_run_not_yet_shipped_keeps_the_weights_its_record_selects_and
 
 @pytest.mark.parametrize("run", FINISHED, ids=[r.name for r in FINISHED])
 def test_the_runs_readme_says_a_finished_run_awaits_its_scoring(run):
-    heading = next(ln for ln in (RUNS / "README.md").read_text().splitlines() if ln.startswith(f"## `{run.name}`"))
+    heading = _heading(run.name)
     assert "finished" in heading and "not yet scored" in heading
