@@ -8,11 +8,14 @@ from pathlib import Path
 import pytest
 
 from scod_bench.evaluation.leaderboard import load
+from scod_bench.models.shipped import read_index
 from scod_bench.tools.demo import DemoConfig, run_demo
 from scod_bench.tools.immovable_map import MapConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINTS = ROOT / "baselines" / "checkpoints"
+MODELS = tuple(r.model for r in read_index(CHECKPOINTS))
+"""The registered model of every shipped checkpoint: the demo runs each."""
 
 
 def _cfg(out: Path, **kw) -> DemoConfig:
@@ -32,24 +35,23 @@ def demo_run(tmp_path_factory):
 def test_demo_writes_splits_predictions_reports_leaderboard_figure_map_and_table(demo_run):
     out, summary = demo_run
     assert json.loads((out / "data/v1/6/test-id/manifest.json").read_text())["size"] == 6
-    for model in ("naive", "aligned-subtraction", "diff-unet-small-outcome", "flownet-s-small-diff",
-                  "raft-small-diff"):
+    assert {"naive", "aligned-subtraction", "diff-unet-small-outcome", "flownet-s-small-diff",
+            "raft-small-diff"} <= set(MODELS)
+    for model in MODELS:
         assert (out / "predictions" / model / "test-id.jsonl").read_text().count("\n") == 6
         report = json.loads((out / "reports" / model / "test-id.json").read_text())
         assert report["dataset"]["split"] == "test-id" and report["predictions"]["swapped"]
         assert f"| {model} | test-id | 6 |" in summary["table"]
     board = load(out / "leaderboard/leaderboard.json")
-    assert sum(e["kind"] == "evaluated" for e in board["entries"]) == 5
+    assert sum(e["kind"] == "evaluated" for e in board["entries"]) == len(MODELS)
     assert "RAFT-mask small + \\|Δ\\| context (demo)" in (out / "leaderboard/README.md").read_text()  # | escaped
     assert (out / "leaderboard/index.html").read_text().startswith("<!DOCTYPE html>")
-    assert (out / "figures/test-id--raft-small-diff.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / f"figures/test-id--{MODELS[-1]}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the last one drawn
     maps = sorted(p.parent.name for p in (out / "map").glob("*/*/map.png"))
-    assert maps == ["aligned-subtraction", "diff-unet-small-outcome", "flownet-s-small-diff", "naive", "oracle",
-                    "raft-small-diff"]
+    assert maps == sorted({*MODELS, "oracle"})
     assert (out / "results.md").read_text() == summary["table"]
     assert summary["release"] == {"test-id": "match"}  # a 6-tuple split: the first 6 rows of the pinned mini
-    assert set(summary["map"]) == {"oracle", "naive", "aligned-subtraction", "diff-unet-small-outcome",
-                                   "flownet-s-small-diff", "raft-small-diff"}
+    assert set(summary["map"]) == {*MODELS, "oracle"}
 
 
 def test_demo_rerun_reuses_every_verified_step_and_submits_nothing_new(demo_run):
@@ -60,7 +62,7 @@ def test_demo_rerun_reuses_every_verified_step_and_submits_nothing_new(demo_run)
     assert all(s["reused"] for s in again["steps"] if s["step"] != "evaluate"), again["steps"]
     assert pred.stat().st_mtime_ns == stamp
     board = load(out / "leaderboard/leaderboard.json")
-    assert sum(e["kind"] == "evaluated" for e in board["entries"]) == 5
+    assert sum(e["kind"] == "evaluated" for e in board["entries"]) == len(MODELS)
 
 
 def test_demo_regenerates_a_corrupted_shard_and_redoes_what_depends_on_it(demo_run, tmp_path):

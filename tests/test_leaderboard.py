@@ -77,12 +77,12 @@ def test_committed_renderings_are_up_to_date(monkeypatch):
     assert (REPO / "leaderboard" / "index.html").read_text() == render(doc, "html", path=path)
 
 
-def test_committed_main_table_has_one_row_per_baseline_family_and_no_ablation():
+def test_committed_main_table_has_one_row_per_baseline_and_no_ablation():
     doc = load(REPO / "leaderboard" / "leaderboard.json")
     rows = main_table(doc)
     assert sorted(e["method"]["short_name"] for r in rows for e in list(r["entries"].values())[:1]) == [
-        "FlowNet-S-mask small + |Δ|", "RAFT-mask small + |Δ|", "aligned subtraction", "diff-unet small + outcome",
-        "naive subtraction"]
+        "FlowNet-S-mask small + |Δ|", "RAFT-mask small + |Δ|", "RAFT-mask small + |Δ| + refiner", "aligned subtraction",
+        "diff-unet small + outcome", "naive subtraction"]
     assert not any(e["ablation"] for r in rows for e in r["entries"].values())
     main_md = render_markdown(doc).split("## Method details")[0]
     for e in doc["entries"]:

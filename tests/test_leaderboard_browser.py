@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from scod_bench.evaluation.leaderboard.tables import main_table
+
 REPO = Path(__file__).resolve().parents[1]
 CHROMIUM, DRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 
@@ -98,7 +100,7 @@ def test_main_chart_labels_are_whole_short_names_inside_the_chart(browser, page_
     for chart in charts:
         box = chart.rect
         bars = chart.find_elements(By.CSS_SELECTOR, "g.bar")
-        assert len(bars) == 5
+        assert len(bars) == len(main_table(_doc()))
         for bar in bars:
             label = bar.find_element(By.CSS_SELECTOR, "text.label")
             assert label.text == short[bar.get_attribute("data-method")]
@@ -126,7 +128,7 @@ def test_no_ablation_entry_appears_in_the_main_table(browser, page_url):
     ablations = {e["method"]["name"] for e in _doc()["entries"] if e["ablation"]}
     rows = browser.find_elements(By.CSS_SELECTOR, "#main-table tbody tr.evaluated")
     names = [r.get_attribute("data-method") for r in rows]
-    assert len(names) == 5 and not set(names) & ablations
+    assert len(names) == len(main_table(_doc())) and not set(names) & ablations
     assert len(browser.find_elements(By.CSS_SELECTOR, "#main-table tbody tr.reported")) == 2
 
 
