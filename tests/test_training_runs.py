@@ -126,6 +126,18 @@ def test_resume_refuses_a_split_with_other_contents_and_names_the_field(tmp_path
               progress=False)
 
 
+def test_resume_of_a_run_recorded_before_split_identities_is_refused_with_the_reason(tmp_path, generated_split):
+    over = {**RESTARTS, "steps": 2}
+    run = tmp_path / "run"
+    train(TrainRequest("diff-unet-small", generated_split, run, train_overrides=over), progress=False)
+    record = json.loads((run / "run.json").read_text())
+    del record["data_id"], record["val_id"]  # as a run.json written before splits had an identity reads
+    (run / "run.json").write_text(json.dumps(record))
+    with pytest.raises(ScodError, match=r"recorded before .*\(data_id\).*choose another --out"):
+        train(TrainRequest("diff-unet-small", generated_split, run, train_overrides=over, resume=True),
+              progress=False)
+
+
 def test_the_warm_restart_factor_is_what_the_optimiser_applies(tmp_path, generated_split):
     over = {**RESTARTS, "steps": 2, "lr": 1e-3}
     train(TrainRequest("diff-unet-small", generated_split, tmp_path / "run", train_overrides=over), progress=False)

@@ -436,33 +436,37 @@ def _run_record(req: TrainRequest, model, tcfg: TrainConfig) -> dict[str, Any]:
 
 
 def _resume_key(rec: dict[str, Any]) -> dict[str, Any]:
-    """The part of a run record that a resumed run must share: everything but where the data and the --init
-    file lie (a run moved to a fresh clone reads the same splits from other folders), when the record
-    identifies its splits by content (``data_id``); older records compare their paths too."""
-    if "data_id" not in rec:
-        return rec
+    """The part of a run record that a resumed run must share: everything but where the splits and the --init
+    file lie (a run moved to a fresh clone reads the same splits from other folders; ``data_id`` and ``val_id``
+    identify them by content, the --init file by its sha256)."""
     key = {k: v for k, v in rec.items() if k not in ("data", "val")}
     if isinstance(key.get("init"), dict):
         key["init"] = {"sha256": key["init"].get("sha256")}
     return key
 
 
-def _check_resumable(out: Path, record: dict[str, Any]) -> None:
-    """Refuse ``--resume`` of a run whose run.json names another model, config or data (the fields named)."""
+def _recorded_run(out: Path) -> dict[str, Any]:
+    """``out/run.json``, a train field added since the run started read as its default (the old behaviour)."""
     try:
         old = json.loads((out / "run.json").read_text())
     except (OSError, ValueError) as exc:
         raise ScodError(f"{out / 'run.json'} is unreadable ({exc}); choose another --out") from None
-    if not isinstance(old, dict):
+    if not isinstance(old, dict) or not isinstance(old.get("train"), dict):
         raise ScodError(f"{out / 'run.json'} is not a run record; choose another --out")
-    if isinstance(old.get("train"), dict):  # a field added since the run started: its default is the old behaviour
-        added = {f.name: f.default for f in dataclasses.fields(TrainConfig)
-                 if f.name not in old["train"] and f.default is not dataclasses.MISSING}
-        old = dict(old, train={**added, **old["train"]})
+    added = {f.name: f.default for f in dataclasses.fields(TrainConfig) if f.default is not dataclasses.MISSING}
+    return dict(old, train={**added, **old["train"]})
+
+
+def _check_resumable(out: Path, record: dict[str, Any]) -> None:
+    """Refuse ``--resume`` of a run whose run.json names another model, config or data (the fields named)."""
+    old = _recorded_run(out)
+    if "data_id" not in old:
+        raise ScodError(f"{out / 'run.json'} was recorded before runs identified their splits by content "
+                        "(data_id), so --resume cannot check them; choose another --out")
     now = _resume_key(json.loads(json.dumps(record)))  # tuples are JSON lists on disk
-    then = _resume_key({k: old.get(k) for k in record if k in old or "data_id" not in old})
-    if then != now:
-        fields = sorted(k for k in now if then.get(k) != now[k])
+    then = _resume_key(old)
+    fields = sorted(k for k in now if then.get(k) != now[k])
+    if fields:
         raise ScodError(f"{out} was started with another {', '.join(fields)}; --resume needs the same model, "
                         "config and data (or choose another --out)")
 
