@@ -9,8 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from scod_bench.models.postprocess import MaskCleanup
+from scod_bench.models.shipped import read_index
 
-CKPT = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints" / "diff-unet-small-outcome-mix.pt"
+CHECKPOINTS = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints"
+CKPT = CHECKPOINTS / next(r.file for r in read_index(CHECKPOINTS) if r.model == "diff-unet-small-outcome")
 
 
 def test_cleanup_thresholds_and_drops_components_below_the_minimum_area():

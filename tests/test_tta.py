@@ -9,11 +9,12 @@ from pathlib import Path
 import pytest
 
 from scod_bench.core.errors import ConfigError
+from scod_bench.models.shipped import read_index
 from scod_bench.models.tta import VIEW_SETS, TestTimeViews
 
 CKPTS = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints"
-CKPT = CKPTS / "diff-unet-small-outcome-mix.pt"
-FLOWNET = CKPTS / "flownet-s-small-diff-mix.pt"
+CKPT = CKPTS / next(r.file for r in read_index(CKPTS) if r.model == "diff-unet-small-outcome")
+FLOWNET = CKPTS / next(r.file for r in read_index(CKPTS) if r.model == "flownet-s-small-diff")
 """diff-unet is order-symmetric by its design; FlowNet-S is neither order-symmetric nor mirror-equivariant."""
 
 
