@@ -13,8 +13,9 @@ from scod_bench.models.shipped import read_index
 from scod_bench.models.tta import VIEW_SETS, TestTimeViews
 
 CKPTS = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints"
-CKPT = CKPTS / next(r.file for r in read_index(CKPTS) if r.model == "diff-unet-small-outcome")
-FLOWNET = CKPTS / next(r.file for r in read_index(CKPTS) if r.model == "flownet-s-small-diff")
+SHIPPED = {r.model: CKPTS / r.file for r in read_index(CKPTS)}
+CKPT = SHIPPED["diff-unet-small-outcome"]
+FLOWNET = SHIPPED["flownet-s-small-diff"]
 """diff-unet is order-symmetric by its design; FlowNet-S is neither order-symmetric nor mirror-equivariant."""
 
 
