@@ -90,7 +90,8 @@ class DiffUNet(MaskModel):
 
     def _features(self, x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B x 1 x H x W logits of where ``x`` differs from ``y``, B x C x h x w deepest features)."""
-        h = torch.cat([x * 2 - 1, y * 2 - 1, (x - y).abs()], 1)
+        # channels-last: oneDNN's convolutions and GroupNorm are faster in it on the CPU (bench/bench_train.py)
+        h = torch.cat([x * 2 - 1, y * 2 - 1, (x - y).abs()], 1).contiguous(memory_format=torch.channels_last)
         skips = []
         for i, block in enumerate(self.down):
             if i:
