@@ -147,6 +147,25 @@ def test_the_warm_restart_factor_is_what_the_optimiser_applies(tmp_path, generat
     assert not math.isnan(lrs[-1])
 
 
+def test_a_resumed_run_steps_in_the_precision_it_recorded_not_the_one_this_cpu_would_pick(tmp_path, generated_split):
+    other = {"float32": "bfloat16-autocast", "bfloat16-autocast": "float32"}
+    weights, precision = {}, {}
+    for case in ("as recorded here", "recorded on another cpu"):
+        run = tmp_path / case.replace(" ", "-")
+        req = TrainRequest("diff-unet-small", generated_split, run, train_overrides={**RESTARTS, "cpu_bf16": True})
+        train(req, progress=False)
+        record = json.loads((run / "run.json").read_text())
+        if case == "recorded on another cpu":  # as a run started where the CPU's bfloat16 support differs reads
+            (run / "run.json").write_text(json.dumps({**record, "precision": other[record["precision"]]}))
+        expected = json.loads((run / "run.json").read_text())["precision"]
+        (run / "checkpoints" / "step-0000006.pt").unlink()
+        train(TrainRequest(**{**req.__dict__, "resume": True}), progress=False)  # step 6 again, from step 5
+        precision[case] = (expected, json.loads((run / "run.json").read_text())["precision"])
+        weights[case] = torch.load(run / "model.pt", weights_only=True)["state_dict"]
+    assert all(then == now for then, now in precision.values())
+    a, b = weights.values()
+    assert any(not torch.equal(a[k], b[k]) for k in a)  # step 6 ran in the recorded precision
+
 def test_a_run_recorded_before_a_train_field_existed_resumes_while_that_field_keeps_its_default(tmp_path,
                                                                                                 generated_split):
     run = tmp_path / "run"

@@ -20,8 +20,8 @@ Run directory::
 
 ``run.json`` names its splits by content too (``data_id``, ``val_id``: ``split_identity``), so a run folder
 copied into a fresh clone resumes with the same splits read from other folders. It also records the
-precision the step ran in (``precision``) and, once the run ends, the selected step (``selected``: step, the
-``select_on`` rule, its score).
+precision the step ran in (``precision``; a resumed run keeps it, whatever its CPU) and, once the run ends, the
+selected step (``selected``: step, the ``select_on`` rule, its score).
 
 Checkpoints are plain dicts of tensors and primitives, loaded with
 ``torch.load(..., weights_only=True)``. Batches are a pure function of
@@ -392,6 +392,17 @@ def step_precision(device: str, tcfg: TrainConfig) -> str:
     return "bfloat16-autocast" if tcfg.cpu_bf16 and cpu_has_native_bf16() else "float32"
 
 
+PRECISIONS = ("float32", "bfloat16-autocast")
+
+
+def resumed_precision(recorded: str | None, here: str) -> str:
+    """What a resumed run's step runs in: the precision its run.json recorded, not the one this machine would
+    pick for a new run (``here``), so that a run's numerics do not change with the CPU it resumes on: a float32
+    run resumed on a CPU with native bfloat16 stays float32; a bfloat16 run resumed without it stays bfloat16
+    (slower: reference kernels). A record without a known precision (older runs) takes ``here``."""
+    return recorded if recorded in PRECISIONS else here
+
+
 def _load_init(req: TrainRequest, model) -> dict[str, Any]:
     """Copy the weights of ``req.init`` into ``model``: the same model and config, or a variant of the same
     class whose every checkpoint tensor has a same-named, same-shaped place in ``model`` (its shared weights;
@@ -593,9 +604,11 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
     started = bool(existing) or (out / "model.pt").exists()
     if (out / "run.json").exists() and not req.resume and started:
         raise ScodError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    here = step_precision(req.device, tcfg)
+    precision = here
     if req.resume and (out / "run.json").exists():
         _check_resumable(out, record)
-    precision = step_precision(req.device, tcfg)
+        precision = resumed_precision(_recorded_run(out).get("precision"), here)
     if not model.trainable and req.val is None:
         raise ConfigError(f"{req.model} has no trainable parameters; it is fitted on --val, which is missing")
     fresh = tuple(init_note.get("fresh", ()))
@@ -641,7 +654,10 @@ def _train(req: TrainRequest, cls, preset, tcfg: TrainConfig, model, progress: b
         kept = f"; best validation so far: step {best.step:,} ({best.score:.4f})" if best.step is not None else ""
         bar.write(f"resumed {out} at step {start:,} of {tcfg.steps:,} from {existing[-1].name}{kept}",
                   file=sys.stderr)
-    if progress and tcfg.cpu_bf16 and precision == "float32" and req.device == "cpu":
+    if progress and precision != here:
+        bar.write(f"the step runs in {precision}, as the run was recorded (a new run here would run in {here})",
+                  file=sys.stderr)
+    elif progress and tcfg.cpu_bf16 and precision == "float32" and req.device == "cpu":
         bar.write("cpu_bf16: this CPU has no native bfloat16 (AVX-512 BF16 or AMX); the step runs in float32",
                   file=sys.stderr)
     val: dict[str, Any] | None = None
@@ -749,7 +765,7 @@ def _step(model, opt, sched, tcfg: TrainConfig, device: str, precision: str, obs
     from .augment import presence_loss, soft_dice_loss
     from .base import final_logits
 
-    with autocast_for(device, tcfg.bf16, precision != "float32"):
+    with autocast_for(device, precision != "float32", precision != "float32"):
         outputs = model(obs1, obs2)
         loss = model.loss(outputs, masks)
         if tcfg.dice_weight:
