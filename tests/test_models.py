@@ -108,6 +108,18 @@ def test_an_outcome_head_sure_of_identical_or_different_gives_the_labellers_mask
     assert {OutcomeRule().classify(float(a), float(b)) for a, b in cov} == {OUTCOMES.index(call)}
 
 
+@pytest.mark.parametrize("compose", ["soft", "hard"])
+def test_composed_masks_stay_finite_under_bfloat16_autocast_when_the_call_is_sure(compose, batch):
+    from scod_bench.core.tuples import OUTCOMES
+
+    model = build_model("diff-unet-small-outcome", {"outcome_masks": compose}).eval()
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        model.outcome[-1].bias.copy_(torch.tensor([30.0 if o == "different" else -30.0 for o in OUTCOMES]))
+        call, logits = model(batch[0], batch[1])
+    assert logits.dtype == torch.float32 and torch.isfinite(logits).all()
+    assert torch.isfinite(model.loss([call, logits], batch[2])).item()
+
+
 def test_hard_outcome_masks_are_the_map_itself_where_the_call_is_moved(batch):
     from scod_bench.core.tuples import OUTCOMES
 

@@ -32,7 +32,8 @@ from . import register_model
 from .base import MaskModel
 
 EPS = 1e-6
-"""Mask probabilities are clamped to [EPS, 1 - EPS] before the logit (finite logits and losses)."""
+"""Mask probabilities are clamped to [EPS, 1 - EPS] before the logit (finite logits and losses); the outcome
+head's composition runs in float32 under any autocast, as 1 - EPS rounds to 1 in bfloat16."""
 
 
 def outcome_of_masks(masks: torch.Tensor) -> torch.Tensor:
@@ -118,11 +119,13 @@ class DiffUNet(MaskModel):
             return maps
         pooled = torch.cat([deep.mean((2, 3)), deep.amax((2, 3))], 1)
         call = self.outcome(pooled[:b] + pooled[b:])  # B x 3, the same for either order
-        if self.cfg.outcome_masks == "hard" and not self.training:
-            return [call, self._hard_masks(call, maps)]
-        p = call.softmax(1)
-        masks = p[:, DIFFERENT, None, None, None] + p[:, MOVED, None, None, None] * torch.sigmoid(maps)
-        return [call, torch.logit(masks.clamp(EPS, 1 - EPS))]
+        with torch.autocast(maps.device.type, enabled=False):  # 1 - EPS is 1 in bfloat16: logit(1) = inf
+            call, maps = call.float(), maps.float()
+            if self.cfg.outcome_masks == "hard" and not self.training:
+                return [call, self._hard_masks(call, maps)]
+            p = call.softmax(1)
+            masks = p[:, DIFFERENT, None, None, None] + p[:, MOVED, None, None, None] * torch.sigmoid(maps)
+            return [call, torch.logit(masks.clamp(EPS, 1 - EPS))]
 
     @staticmethod
     def _hard_masks(call: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
