@@ -9,7 +9,7 @@ import pytest
 
 from scod_bench.core.errors import ScodError
 from scod_bench.models.train import TrainRequest, train
-from scod_bench.tools.learning_curves import draw, read_run
+from scod_bench.tools.learning_curves import draw, read_run, until
 
 RUNS = Path(__file__).resolve().parents[1] / "baselines" / "runs"
 SHIPPED = ["raft-small-diff-mix", "diff-unet-small-outcome-mix", "flownet-s-small-diff-mix"]
@@ -38,6 +38,14 @@ def test_the_same_records_draw_the_same_svg_bytes(tmp_path):
     assert a.read_bytes() == b.read_bytes()
     text = a.read_text()
     assert all(name in text for name in SHIPPED) and "movable IoU" in text
+
+
+def test_a_run_cut_at_a_sample_count_keeps_the_steps_up_to_it_and_drops_a_later_selected_pass():
+    run = read_run(RUNS / "raft-small-diff-refine-mix")
+    cut = until(run, 40_000)
+    assert cut.samples == 40_000 and [s for s, _ in cut.val] == [0, 1_000, 2_000, 3_000, 4_000, 5_000]
+    assert run.selected == 10_000 and cut.selected is None and until(run, 80_000).selected == 10_000
+    assert until(run, run.samples) == run
 
 
 def test_a_directory_without_a_run_record_is_named_in_one_line(tmp_path):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from scod_bench.core.errors import ScodError
 from scod_bench.core.versions import software_versions
-from scod_bench.tools.learning_curves import draw, read_run
+from scod_bench.tools.learning_curves import draw, read_run, until
 
 from .common import add_scene_args, add_trust_flag, backend_config, finite, scene_configs, whole
 
@@ -62,6 +62,8 @@ def cmd_curves(args) -> int:
     if labels and len(labels) != len(args.runs):
         raise ScodError(f"--label: give one label per run ({len(args.runs)}), or none")
     runs = [read_run(d, labels[i] if labels else None) for i, d in enumerate(args.runs)]
+    if args.until is not None:
+        runs = [until(r, args.until) for r in runs]
     draw(runs, args.out, args.metric, args.smooth, args.title)
     for r in runs:
         sel = f", selected step {r.selected:,}" if r.selected is not None else ""
@@ -191,6 +193,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     cu.add_argument("--label", nargs="+", default=None, help="legend names, one per run (default: directory names)")
     cu.add_argument("--smooth", type=whole(1, 10_000), default=20, help="loss: trailing mean over N logged points (default: 20)")
     cu.add_argument("--title", default=None, help="figure title")
+    cu.add_argument("--until", type=whole(1, 10 ** 12), default=None, metavar="SAMPLES",
+                    help="draw each run up to this many training samples (runs of different lengths at equal "
+                         "samples; default: all of each)")
     cu.set_defaults(func=cmd_curves)
 
     ex = sub.add_parser("examples", help="one unambiguous SC-experiment of each outcome, as PNG + JSON")

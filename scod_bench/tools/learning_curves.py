@@ -8,6 +8,7 @@ and one validation metric, with the selected pass (``run.json``'s ``selected``) 
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -111,6 +112,15 @@ def read_run(run_dir: Path, name: str | None = None) -> RunCurves:
     val_path = record.get("val")
     return RunCurves(name or run_dir.name, batch, loss, val, selected,
                      "/".join(Path(val_path).parts[-2:]) if isinstance(val_path, str) else None)
+
+
+def until(run: RunCurves, samples: int) -> RunCurves:
+    """``run`` cut to the steps that had seen at most ``samples`` training samples (runs of different lengths read
+    at equal samples); its selected pass is kept only if it falls inside."""
+    last = samples // run.batch_size
+    selected = run.selected if run.selected is not None and run.selected <= last else None
+    return dataclasses.replace(run, loss=[p for p in run.loss if p[0] <= last],
+                               val=[p for p in run.val if p[0] <= last], selected=selected)
 
 
 def _plain(text: str) -> str:
