@@ -2,7 +2,8 @@
 ``baselines/runs/README.md``: one state file each, small enough to commit, of the run its record, its config and
 its entry name. A state over the limit as it is (one with a copy of an earlier best pass) is committed
 xz-compressed (``step-NNNNNNN.pt.xz``, which ``--resume`` reads as it is). A run that has ended but is not yet
-scored on the full test splits keeps its result, ``model.pt``, in place of a state."""
+scored on the full test splits keeps its result, ``model.pt``, in place of a state; once shipped, its weights are
+``baselines/checkpoints/<run>.pt``, the pass its record selects."""
 
 from __future__ import annotations
 
@@ -82,3 +83,21 @@ def test_a_finished_run_not_yet_shipped_keeps_the_weights_its_record_selects_and
 def test_the_runs_readme_says_a_finished_run_awaits_its_scoring(run):
     heading = _heading(run.name)
     assert "finished" in heading and "not yet scored" in heading
+
+
+
+def _selects_a_pass(checkpoint: Path) -> bool:
+    record = RUNS / checkpoint.stem / "run.json"
+    return record.is_file() and "selected" in json.loads(record.read_text())
+
+
+SHIPPED = sorted(filter(_selects_a_pass, (REPO / "baselines" / "checkpoints").glob("*.pt")))
+"""Shipped checkpoints named for a run of ``baselines/runs/`` whose record selects a pass."""
+
+
+@pytest.mark.parametrize("checkpoint", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_a_shipped_run_result_is_the_pass_its_record_selects_and_leaves_no_weights_in_the_run(checkpoint):
+    record = json.loads((RUNS / checkpoint.stem / "run.json").read_text())
+    kept = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    assert kept["model"] == record["model"] and kept["step"] == record["selected"]["step"]
+    assert not (RUNS / checkpoint.stem / "model.pt").exists() and not (RUNS / checkpoint.stem / "checkpoints").exists()
