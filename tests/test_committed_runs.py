@@ -22,6 +22,10 @@ RUNS = REPO / "baselines" / "runs"
 STATES = sorted(p for p in RUNS.glob("*/checkpoints/step-*") if state_step(p) is not None)
 FINISHED = sorted(p.parent for p in RUNS.glob("*/model.pt"))
 """Runs that have ended, their weights not yet shipped to ``baselines/checkpoints/``."""
+SHIPPED = sorted(p for p in (REPO / "baselines" / "checkpoints").glob("*.pt")
+                 if (RUNS / p.stem / "run.json").is_file()
+                 and "selected" in json.loads((RUNS / p.stem / "run.json").read_text()))
+"""Shipped checkpoints named for a run of ``baselines/runs/`` whose record selects a pass."""
 STATE_LIMIT = 15 * 1000 ** 2  # bytes: every committed version stays in the history
 
 
@@ -34,6 +38,14 @@ def _load(state: Path) -> dict:
 def _heading(run: str) -> str:
     """The heading of ``run``'s section in baselines/runs/README.md."""
     return next(ln for ln in (RUNS / "README.md").read_text().splitlines() if ln.startswith(f"## `{run}`"))
+
+
+def _holds_the_selected_pass(weights: Path, run: Path) -> dict:
+    """The weights at ``weights``, checked to be the model and step that ``run``'s record selects."""
+    record = json.loads((run / "run.json").read_text())
+    kept = torch.load(weights, map_location="cpu", weights_only=True)
+    assert kept["model"] == record["model"] and kept["step"] == record["selected"]["step"]
+    return kept
 
 
 def test_a_run_in_progress_keeps_one_state_file_of_at_most_15_mb():
@@ -69,10 +81,9 @@ def test_the_runs_readme_names_the_step_of_each_committed_state(state):
 @pytest.mark.parametrize("run", FINISHED, ids=[r.name for r in FINISHED])
 def test_a_finished_run_not_yet_shipped_keeps_the_weights_its_record_selects_and_no_state(run):
     record = json.loads((run / "run.json").read_text())
-    kept = torch.load(run / "model.pt", map_location="cpu", weights_only=True)
+    kept = _holds_the_selected_pass(run / "model.pt", run)
     assert not (run / "checkpoints").exists()
     assert (run / "model.pt").stat().st_size <= STATE_LIMIT
-    assert kept["model"] == record["model"] and kept["step"] == record["selected"]["step"]
     passes = {rec["step"]: rec for rec in map(json.loads, (run / "metrics.jsonl").read_text().splitlines())
               if "val" in rec}
     assert passes[kept["step"]]["score"] == pytest.approx(record["selected"]["score"])
@@ -85,19 +96,8 @@ def test_the_runs_readme_says_a_finished_run_awaits_its_scoring(run):
     assert "finished" in heading and "not yet scored" in heading
 
 
-
-def _selects_a_pass(checkpoint: Path) -> bool:
-    record = RUNS / checkpoint.stem / "run.json"
-    return record.is_file() and "selected" in json.loads(record.read_text())
-
-
-SHIPPED = sorted(filter(_selects_a_pass, (REPO / "baselines" / "checkpoints").glob("*.pt")))
-"""Shipped checkpoints named for a run of ``baselines/runs/`` whose record selects a pass."""
-
-
 @pytest.mark.parametrize("checkpoint", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_a_shipped_run_result_is_the_pass_its_record_selects_and_leaves_no_weights_in_the_run(checkpoint):
-    record = json.loads((RUNS / checkpoint.stem / "run.json").read_text())
-    kept = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    assert kept["model"] == record["model"] and kept["step"] == record["selected"]["step"]
-    assert not (RUNS / checkpoint.stem / "model.pt").exists() and not (RUNS / checkpoint.stem / "checkpoints").exists()
+    run = RUNS / checkpoint.stem
+    _holds_the_selected_pass(checkpoint, run)
+    assert not (run / "model.pt").exists() and not (run / "checkpoints").exists()
